@@ -1,0 +1,1 @@
+"""optimizers: a generic ask/tell optimizer zoo (independent of mocap_gym)."""
