@@ -736,8 +736,15 @@ def evaluate_findings(wilcoxon: pd.DataFrame, alpha: float = 0.05) -> pd.DataFra
                 f"{name} ({better or 'tie'}, p_holm={p:.3g})"
                 for name, better, p in zip(tested["pair"], tested["better"], p_holm, strict=True)
             )
-            if len(tested) < len(sub):
-                row["reason"] = f"{len(sub) - len(tested)} pair(s) could not be tested"
+            reasons = [f"{len(sub) - len(tested)} pair(s) could not be tested"] * (
+                len(tested) < len(sub)
+            )
+            reasons += [
+                f"{name}: {note}"
+                for name, note in zip(sub["pair"], sub["note"], strict=True)
+                if note
+            ]
+            row["reason"] = "; ".join(reasons)
         rows.append(row)
     return pd.DataFrame(rows)
 

@@ -1,0 +1,514 @@
+"""Markdown + PNG + CSV report of a benchmark results frame (issue 5 item 4).
+
+:func:`write_report` is what ``python -m mocap_gym.bench report DIR`` calls on the results it
+loads. It is a pure function of the DataFrame (schema in :mod:`mocap_gym.bench.stats`) and
+writes, under ``out_dir``::
+
+    report.md            the report
+    tables/*.csv         every table of the report, in full
+    figures/*.png        box plots (paper Fig. 7), error along the sequence, error vs budget,
+                         error vs wall time
+
+**Blocking.** The Friedman test and Holm's post-hoc rank the algorithms within each problem
+(layout, budget, sequence, seed), using the run's mean error over its valid frames; they are
+run over all problems and separately within each (layout, budget). Problems where some
+algorithm has no valid run are dropped (counted in the report). The Wilcoxon pairs are
+matched on the same problems (see :func:`mocap_gym.bench.stats.wilcoxon_pairs`). Any test
+that the data cannot support (one algorithm, one problem, a missing layout) is skipped and
+the report says why.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from mocap_gym.bench import stats as st
+
+__all__ = ["markdown_table", "write_report"]
+
+_LINESTYLES = ("-", "--", ":", "-.")
+
+
+# --------------------------------------------------------------------------------------------
+# Formatting helpers
+# --------------------------------------------------------------------------------------------
+def _fmt(x: object) -> str:
+    """Format a cell: floats to 4 significant digits (p-values keep their exponent)."""
+    if isinstance(x, bool | np.bool_):
+        return "yes" if x else "no"
+    if isinstance(x, float | np.floating):
+        if math.isnan(x):
+            return "–"
+        if math.isinf(x):
+            return "∞" if x > 0 else "−∞"
+        return f"{x:.4g}"
+    return str(x).replace("|", "\\|").replace("\n", " ")
+
+
+def markdown_table(df: pd.DataFrame, index: bool = False) -> str:
+    """Render ``df`` as a GitHub-flavoured Markdown table (no dependency on tabulate)."""
+    if index:
+        df = df.reset_index()
+    if df.empty:
+        return "_(empty)_\n"
+    head = "| " + " | ".join(str(c) for c in df.columns) + " |"
+    sep = "|" + "|".join("---" for _ in df.columns) + "|"
+    body = ["| " + " | ".join(_fmt(v) for v in row) + " |" for row in df.itertuples(index=False)]
+    return "\n".join([head, sep, *body]) + "\n"
+
+
+def _p(x: float) -> str:
+    return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3g}"
+
+
+# --------------------------------------------------------------------------------------------
+# Figures
+# --------------------------------------------------------------------------------------------
+def _grid(n: int, width: float = 4.2, height: float = 3.4) -> tuple[plt.Figure, np.ndarray]:
+    ncols = min(3, max(n, 1))
+    nrows = math.ceil(max(n, 1) / ncols)
+    fig, axes = plt.subplots(
+        nrows,
+        ncols,
+        figsize=(width * ncols, height * nrows),
+        squeeze=False,
+        sharey=True,
+        layout="constrained",
+    )
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    return fig, axes.ravel()
+
+
+def _colors(treatments: Sequence[str]) -> dict[str, tuple[float, ...]]:
+    cmap = plt.get_cmap("tab10" if len(treatments) <= 10 else "tab20")
+    return {t: cmap(i % cmap.N) for i, t in enumerate(treatments)}
+
+
+def _legend_outside(fig: plt.Figure, axes: np.ndarray) -> None:
+    """One legend for the figure, right of the subplots (labels deduplicated)."""
+    seen: dict[str, object] = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            seen.setdefault(lab, h)
+    if seen:
+        fig.legend(list(seen.values()), list(seen), loc="outside right upper", fontsize=8)
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _boxplots(frames: pd.DataFrame, budget: int, treatments: list[str], path: Path) -> Path:
+    """Paper Fig. 7: one subplot per sequence, a box per treatment and layout over all valid
+    frames of all seeds at one budget (fliers hidden: there can be millions of frames)."""
+    sub = frames[(frames["budget"] == budget) & frames["error_mm"].notna()]
+    seqs = sorted(sub["sequence"].unique())
+    layouts = sorted(sub["layout"].unique())
+    fig, axes = _grid(len(seqs), width=max(4.2, 0.45 * len(treatments) * len(layouts) + 1.5))
+    width = 0.8 / max(len(layouts), 1)
+    shades = {lay: 0.45 + 0.55 * i / max(len(layouts) - 1, 1) for i, lay in enumerate(layouts)}
+    colors = _colors(treatments)
+    for ax, seq in zip(axes, seqs, strict=False):
+        s = sub[sub["sequence"] == seq]
+        for j, lay in enumerate(layouts):
+            data, pos, cols = [], [], []
+            for i, t in enumerate(treatments):
+                e = s.loc[(s["treatment"] == t) & (s["layout"] == lay), "error_mm"].to_numpy()
+                if e.size:
+                    data.append(e)
+                    pos.append(i + (j - (len(layouts) - 1) / 2) * width)
+                    cols.append(colors[t])
+            if not data:
+                continue
+            bp = ax.boxplot(
+                data, positions=pos, widths=width * 0.9, patch_artist=True, showfliers=False
+            )
+            for patch, c in zip(bp["boxes"], cols, strict=True):
+                patch.set_facecolor((*c[:3], shades[lay]))
+                patch.set_hatch("" if j == 0 else "//" * j)
+            for med in bp["medians"]:
+                med.set_color("black")
+        ax.set_title(seq)
+        ax.set_xticks(range(len(treatments)))
+        ax.set_xticklabels(treatments, rotation=45, ha="right")
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].set_ylabel("error per frame (mm)")
+    if len(layouts) > 1:
+        handles = [
+            plt.Rectangle(
+                (0, 0),
+                1,
+                1,
+                facecolor=(0.5, 0.5, 0.5, shades[lay]),
+                hatch="" if j == 0 else "//" * j,
+            )
+            for j, lay in enumerate(layouts)
+        ]
+        axes[0].legend(handles, [f"{lay} DOF" for lay in layouts], fontsize=8)
+    fig.suptitle(f"Error per frame, {budget} evaluations per frame")
+    return _save(fig, path)
+
+
+def _along_sequence(frames: pd.DataFrame, budget: int, treatments: list[str], path: Path) -> Path:
+    """Mean error over seeds per frame, one subplot per sequence, one line per treatment
+    (colour) and layout (line style), at one budget."""
+    sub = frames[frames["budget"] == budget]
+    seqs = sorted(sub["sequence"].unique())
+    layouts = sorted(sub["layout"].unique())
+    mean = sub.groupby(["sequence", "treatment", "layout", "frame"])["error_mm"].mean()
+    colors = _colors(treatments)
+    fig, axes = _grid(len(seqs), width=5.0)
+    for ax, seq in zip(axes, seqs, strict=False):
+        for t in treatments:
+            for j, lay in enumerate(layouts):
+                key = (seq, t, lay)
+                if key not in mean.index.droplevel("frame"):
+                    continue
+                y = mean.loc[key]
+                label = t if len(layouts) == 1 else f"{t} ({lay})"
+                ax.plot(
+                    y.index,
+                    y.to_numpy(),
+                    color=colors[t],
+                    ls=_LINESTYLES[j % len(_LINESTYLES)],
+                    lw=1.2,
+                    label=label,
+                )
+        ax.set_title(seq)
+        ax.set_xlabel("frame")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("mean error over seeds (mm)")
+    _legend_outside(fig, axes)
+    fig.suptitle(f"Error along the sequence, {budget} evaluations per frame")
+    return _save(fig, path)
+
+
+def _tradeoff(runs: pd.DataFrame, treatments: list[str], x: str, path: Path) -> Path:
+    """Mean run error against ``x`` ("budget" or "wall_s"), one subplot per layout, one line
+    per treatment through its budgets."""
+    layouts = sorted(runs["layout"].unique())
+    agg = (
+        runs.groupby(["layout", "treatment", "budget"])
+        .agg(error_mm=("error_mm", "mean"), wall_s=("wall_s", "mean"))
+        .reset_index()
+    )
+    colors = _colors(treatments)
+    fig, axes = _grid(len(layouts), width=5.0, height=3.8)
+    for ax, lay in zip(axes, layouts, strict=False):
+        for t in treatments:
+            s = agg[(agg["layout"] == lay) & (agg["treatment"] == t)].sort_values("budget")
+            if s.empty:
+                continue
+            ax.plot(s[x], s["error_mm"], marker="o", color=colors[t], label=t)
+        ax.set_title(f"{lay} DOF")
+        if x == "budget":
+            ax.set_xlabel("evaluations per frame")
+            budgets = sorted(agg["budget"].unique())
+            ax.set_xticks(budgets)
+        else:
+            ax.set_xlabel("mean wall time per frame (s)")
+        if agg[x].gt(0).all() and agg[x].nunique() > 1:
+            ax.set_xscale("log")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("mean run error (mm)")
+    _legend_outside(fig, axes)
+    what = "budget" if x == "budget" else "wall time"
+    fig.suptitle(f"Error against {what} (precision/speed trade-off)")
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------------------------
+# Friedman blocks
+# --------------------------------------------------------------------------------------------
+def _friedman_block(
+    runs: pd.DataFrame, block: str, alpha: float
+) -> tuple[dict[str, object], pd.DataFrame, pd.DataFrame, str]:
+    """Friedman + Holm over ``runs``; returns (summary row, ranks, holm table, markdown)."""
+    row: dict[str, object] = {"block": block, "n_problems": 0, "k": 0, "n_dropped": 0}
+    table, dropped = st.problem_table(runs) if not runs.empty else (pd.DataFrame(), 0)
+    row.update(n_problems=len(table), k=table.shape[1], n_dropped=dropped)
+    try:
+        fr = st.friedman_iman_davenport(table)
+        holm = st.holm_vs_control(table, alpha=alpha)
+    except ValueError as exc:
+        row["skipped"] = str(exc)
+        return row, pd.DataFrame(), pd.DataFrame(), f"_Skipped: {exc}._\n"
+    row.update(
+        chi2=fr.chi2,
+        chi2_p=fr.chi2_p,
+        f_statistic=fr.f_statistic,
+        df1=fr.df1,
+        df2=fr.df2,
+        f_p=fr.f_p,
+        best=fr.best,
+        all_tied=fr.all_tied,
+        skipped="",
+    )
+    ranks = fr.average_ranks.rename("average_rank").rename_axis("treatment").reset_index()
+    ranks.insert(0, "block", block)
+    ht = holm.table.copy()
+    ht.insert(0, "control", holm.control)
+    ht.insert(0, "block", block)
+    verdict = "differ significantly" if fr.f_p <= alpha else "do not differ significantly"
+    md = [
+        f"{fr.n} problems × {fr.k} algorithms"
+        + (f" ({dropped} incomplete problem(s) dropped)" if dropped else "")
+        + f". Friedman χ² = {fr.chi2:.4g} (p = {_p(fr.chi2_p)}); Iman–Davenport "
+        f"F({fr.df1}, {fr.df2}) = {_fmt(fr.f_statistic)} (p = {_p(fr.f_p)}): the algorithms "
+        f"{verdict} at α = {alpha}."
+        + (" Every problem tied all algorithms." if fr.all_tied else ""),
+        "",
+        "Average ranks (1 = best):",
+        "",
+        markdown_table(
+            fr.average_ranks.sort_values().rename_axis("algorithm").reset_index(name="rank")
+        ),
+        f"Holm post-hoc against the best-ranked **{holm.control}** "
+        f"(z = (R_i − R_0)/{holm.se:.4g}; two-sided p; reject at α = {alpha}):",
+        "",
+        markdown_table(ht.drop(columns=["block", "control"])),
+    ]
+    return row, ranks, ht, "\n".join(md)
+
+
+# --------------------------------------------------------------------------------------------
+# The report
+# --------------------------------------------------------------------------------------------
+def _finding_requirement(key: str, treatments: list[str], layouts: list[str]) -> str:
+    if key == "ea_beats_pf":
+        return (
+            "needs an evolutionary algorithm (cmaes, de, pso, h-cmaes, h-de, h-pso) and its "
+            f"particle-filter counterpart (apf, psapf); present: {', '.join(treatments)}"
+        )
+    if key == "dof39_beats_dof28":
+        return f"needs layouts 28 and 39; present: {', '.join(layouts)}"
+    return (
+        "needs a hierarchical EA and its holistic version (h-cmaes/cmaes, h-de/de, h-pso/pso); "
+        f"present: {', '.join(treatments)}"
+    )
+
+
+def write_report(
+    df: pd.DataFrame,
+    out_dir: str | Path,
+    title: str = "mocap_gym benchmark report",
+    alpha: float = 0.05,
+) -> Path:
+    """Write the benchmark report for the results ``df`` into ``out_dir``.
+
+    Args:
+        df: results, one row per (run, frame) (schema: :mod:`mocap_gym.bench.stats`).
+        out_dir: folder to write to (created; existing report files are overwritten).
+        title: first heading of the report.
+        alpha: significance level of every test.
+
+    Returns:
+        Path of ``out_dir/report.md``. Tables go to ``out_dir/tables``, figures to
+        ``out_dir/figures``.
+
+    Raises:
+        ValueError: ``df`` does not follow the results schema, or ``alpha`` is not in (0, 1).
+    """
+    if not 0.0 < alpha < 1.0:
+        raise ValueError(f"alpha must be in (0, 1), got {alpha}")
+    df = st.validate_results(df)
+    out = Path(out_dir)
+    tables, figures = out / "tables", out / "figures"
+    tables.mkdir(parents=True, exist_ok=True)
+    figures.mkdir(parents=True, exist_ok=True)
+
+    frames = st.ok_frames(df)
+    frames["treatment"] = st.treatment_labels(frames) if not frames.empty else []
+    runs = st.run_summary(df)
+    failed = st.failed_runs(df)
+    treatments = st.order_algorithms(runs["treatment"]) if not runs.empty else []
+    layouts = sorted(runs["layout"].unique()) if not runs.empty else []
+    budgets = sorted(int(b) for b in runs["budget"].unique()) if not runs.empty else []
+    sequences = sorted(runs["sequence"].unique()) if not runs.empty else []
+    seeds = sorted(int(s) for s in runs["seed"].unique()) if not runs.empty else []
+
+    md: list[str] = [f"# {title}", ""]
+    md += [
+        "## Data",
+        "",
+        f"- runs: {len(runs)} ok, {len(failed)} failed; frames with valid error: "
+        f"{int(frames['error_mm'].notna().sum()) if not frames.empty else 0} of {len(frames)}",
+        f"- algorithms: {', '.join(treatments) or '–'}",
+        f"- layouts (DOF): {', '.join(layouts) or '–'}; budgets (evaluations per frame): "
+        f"{', '.join(map(str, budgets)) or '–'}",
+        f"- sequences: {', '.join(sequences) or '–'}; seeds: {len(seeds)}",
+        "",
+        "Units: errors in mm (paper Eq. 20), lower is better. A run's error is the mean over "
+        "its frames with valid ground truth. The Friedman/Holm block and the Wilcoxon unit of "
+        "pairing is a *problem* = (layout, budget, sequence, seed) — for the 39-vs-28-DOF "
+        "pairs, (algorithm, budget, sequence, seed) — so algorithms are ranked across "
+        "sequences and seeds as in the paper. Tables in full: `tables/*.csv`.",
+        "",
+    ]
+    if runs.empty:
+        md += ["**No successful run: nothing to analyse.**", ""]
+
+    # ---- tables -----------------------------------------------------------------------
+    summary = st.summary_table(df)
+    summary.to_csv(tables / "summary.csv", index=False)
+    runs.to_csv(tables / "runs.csv", index=False)
+    failed.to_csv(tables / "failed_runs.csv", index=False)
+
+    # ---- Wilcoxon + findings (computed before writing, rendered near the top) ---------------
+    pairs = st.paper_pairs(treatments, layouts)
+    wil = st.wilcoxon_pairs(df, pairs, alpha=alpha) if pairs else pd.DataFrame()
+    findings = st.evaluate_findings(
+        wil if not wil.empty else pd.DataFrame(columns=["finding", "p_value"]), alpha=alpha
+    )
+    for i, r in findings.iterrows():
+        if r["n_pairs"] == 0:
+            findings.loc[i, "reason"] = _finding_requirement(r["finding"], treatments, layouts)
+    wil.to_csv(tables / "wilcoxon.csv", index=False)
+    findings.to_csv(tables / "findings.csv", index=False)
+
+    md += ["## Findings", ""]
+    md.append(
+        "The paper's three findings, tested here by Wilcoxon signed-rank tests on the pairs "
+        f"below; p-values Holm-adjusted within each finding; α = {alpha}."
+    )
+    md.append("")
+    for _, r in findings.iterrows():
+        line = f"- **{r['description']}**: **{r['verdict']}**"
+        if r["n_tested"]:
+            line += (
+                f" — {r['n_support']} of {r['n_tested']} pairs significantly support it, "
+                f"{r['n_contradict']} contradict it; largest Holm p = {_p(r['max_p_holm'])}. "
+                f"Pairs: {r['details']}."
+            )
+        if r["reason"]:
+            line += f" ({r['reason']}.)" if not r["n_tested"] else f" Note: {r['reason']}."
+        md.append(line)
+    md.append("")
+
+    md += ["## Mean and median error per algorithm × layout × budget × sequence", ""]
+    if summary.empty:
+        md += ["_No data._", ""]
+    else:
+        cell = summary.assign(
+            cell=summary["mean_error_mm"].map("{:.1f}".format)
+            + " / "
+            + summary["median_error_mm"].map("{:.1f}".format)
+        )
+        piv = cell.pivot(index=["layout", "budget", "sequence"], columns="treatment", values="cell")
+        piv = piv[[t for t in treatments if t in piv.columns]].fillna("–")
+        md += [
+            "Cells: mean / median error per frame (mm) over all valid frames of all seeds "
+            "(`tables/summary.csv` also has counts, spread and wall time).",
+            "",
+            markdown_table(piv.reset_index()),
+        ]
+
+    # ---- Friedman / Holm ------------------------------------------------------------------
+    md += ["## Friedman test with Iman–Davenport correction and Holm post-hoc", ""]
+    blocks: list[tuple[str, pd.DataFrame]] = [("all layouts and budgets", runs)]
+    if len(layouts) * len(budgets) > 1:
+        for lay in layouts:
+            for b in budgets:
+                sel = runs[(runs["layout"] == lay) & (runs["budget"] == b)]
+                blocks.append((f"layout {lay}, budget {b}", sel))
+    f_rows, rank_tabs, holm_tabs = [], [], []
+    for name, sel in blocks:
+        row, ranks, ht, text = _friedman_block(sel, name, alpha)
+        f_rows.append(row)
+        rank_tabs.append(ranks)
+        holm_tabs.append(ht)
+        md += [f"### {name[0].upper() + name[1:]}", "", text, ""]
+    pd.DataFrame(f_rows).to_csv(tables / "friedman.csv", index=False)
+    _concat(rank_tabs).to_csv(tables / "average_ranks.csv", index=False)
+    _concat(holm_tabs).to_csv(tables / "holm.csv", index=False)
+
+    md += ["## Wilcoxon signed-rank tests for the paper's pairs", ""]
+    if wil.empty:
+        md += [
+            "_No pair could be formed: "
+            + "; ".join(_finding_requirement(k, treatments, layouts) for k in st.FINDINGS)
+            + "._",
+            "",
+        ]
+    else:
+        show = wil[
+            [
+                "pair",
+                "n",
+                "r_plus",
+                "r_minus",
+                "statistic",
+                "p_value",
+                "median_diff_mm",
+                "better",
+                "significant",
+                "note",
+            ]
+        ]
+        md += [
+            "n: matched problems; R+: rank sum where the first member is better, R−: where "
+            "the second is; median diff = median(error first − error second), mm (negative: "
+            f"first better); two-sided p; significant at α = {alpha} (unadjusted).",
+            "",
+            markdown_table(show),
+        ]
+
+    # ---- figures --------------------------------------------------------------------------
+    md += ["## Figures", ""]
+    if frames.empty or frames["error_mm"].notna().sum() == 0:
+        md += ["_No valid error to plot._", ""]
+    else:
+        md += ["### Error per sequence and algorithm (paper Fig. 7)", ""]
+        for b in budgets:
+            p = _boxplots(frames, b, treatments, figures / f"boxplot_budget{b}.png")
+            md += [f"![Box plots, budget {b}](figures/{p.name})", ""]
+        b_top = budgets[-1]
+        p = _along_sequence(frames, b_top, treatments, figures / "error_along_sequence.png")
+        md += [
+            f"### Error along the sequence (budget {b_top}, mean over seeds)",
+            "",
+            f"![Error along the sequence](figures/{p.name})",
+            "",
+        ]
+        md += ["### Precision/speed trade-off", ""]
+        if len(budgets) < 2:
+            md += [f"_Only one budget ({budgets[0]}): the curves are single points._", ""]
+        p = _tradeoff(runs, treatments, "budget", figures / "error_vs_budget.png")
+        md += [f"![Error vs budget](figures/{p.name})", ""]
+        p = _tradeoff(runs, treatments, "wall_s", figures / "error_vs_wall_time.png")
+        md += [f"![Error vs wall time](figures/{p.name})", ""]
+
+    # ---- failures ---------------------------------------------------------------------------
+    md += ["## Failed runs", ""]
+    if failed.empty:
+        md += ["None.", ""]
+    else:
+        md += [
+            f"{len(failed)} run(s) raised; they are left out of every statistic above. Error: "
+            "the exception line of the recorded traceback.",
+            "",
+            markdown_table(
+                failed[["run_id", "algorithm", "layout", "budget", "sequence", "seed", "error"]]
+            ),
+        ]
+
+    path = out / "report.md"
+    path.write_text("\n".join(md), encoding="utf-8")
+    return path
+
+
+def _concat(parts: list[pd.DataFrame]) -> pd.DataFrame:
+    parts = [p for p in parts if not p.empty]
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
