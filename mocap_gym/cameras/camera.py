@@ -301,7 +301,7 @@ class Camera:
     def rays(self, uv: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """World rays through pixels ``uv`` (..., 2): ``origin`` (3,) mm and unit ``directions`` (..., 3)."""
         xy = self.normalized_from_pixels(uv)
-        d_cam = np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], axis=-1)
+        d_cam = np.concatenate([xy, np.ones((*xy.shape[:-1], 1))], axis=-1)
         d = d_cam @ self.R  # R^T d for row vectors
         return self.center, d / np.linalg.norm(d, axis=-1, keepdims=True)
 

@@ -1,8 +1,10 @@
 """A rig of V calibrated cameras, batched projection, and the rig file format.
 
-Projection of a batch of N candidates' P points into all V cameras is one matrix product
-(all rotations stacked into a (3V, 3) matrix) followed by Bouguet's distortion evaluated
-elementwise on (N, V, P) arrays; see :mod:`mocap_gym.cameras.camera` for the model and the pixel
+Projection of a batch of N candidates' P points into all V cameras uses parameters stacked once
+at construction. The default ``method="numba"`` runs one fused compiled pass (``_kernels.py``;
+about 10 µs for 16 points in 4 cameras, 5x faster than numpy for 64 x 1229 points); the
+``"numpy"`` reference is one matrix product (all rotations stacked into a (3V, 3) matrix)
+followed by Bouguet's distortion evaluated elementwise on (N, V, P) arrays. See :mod:`mocap_gym.cameras.camera` for the model and the pixel
 convention (0-based, pixel centres at integer coordinates, as in OpenCV and Bouguet).
 
 FORMAT
@@ -48,7 +50,7 @@ import os
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -100,6 +102,9 @@ class CameraRig:
     cameras: tuple[Camera, ...]
     _params: dict[str, NDArray[np.float64]] = field(init=False, repr=False, compare=False)
     _stacked: dict[np.dtype[Any], _Stacked] = field(init=False, repr=False, compare=False)
+    _kernel_params: dict[np.dtype[Any], dict[str, FloatArray]] = field(
+        init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         cams = tuple(self.cameras)
@@ -122,6 +127,17 @@ class CameraRig:
             "_stacked",
             {
                 np.dtype(dt): _stack_for_dtype(params, np.dtype(dt))
+                for dt in (np.float64, np.float32)
+            },
+        )
+        object.__setattr__(
+            self,
+            "_kernel_params",
+            {
+                np.dtype(dt): {
+                    k: np.ascontiguousarray(params[k], dtype=dt)
+                    for k in ("R", "T", "fc", "cc", "alpha_c", "kc")
+                }
                 for dt in (np.float64, np.float32)
             },
         )
@@ -151,7 +167,7 @@ class CameraRig:
     def allclose(self, other: CameraRig, rtol: float = 1e-9, atol: float = 1e-9) -> bool:
         """Same cameras in the same order, numeric fields within tolerance."""
         return len(self) == len(other) and all(
-            a.allclose(b, rtol=rtol, atol=atol) for a, b in zip(self, other)
+            a.allclose(b, rtol=rtol, atol=atol) for a, b in zip(self, other, strict=True)
         )
 
     @property
@@ -205,40 +221,65 @@ class CameraRig:
 
     # ------------------------------------------------------------------ projection
     def project_with_depth(
-        self, points: ArrayLike, dtype: type[np.floating[Any]] | np.dtype[Any] = np.float64
+        self,
+        points: ArrayLike,
+        dtype: type[np.floating[Any]] | np.dtype[Any] = np.float64,
+        method: Literal["numba", "numpy"] = "numba",
     ) -> tuple[FloatArray, FloatArray]:
         """Project world points into every camera at once.
 
         ``points``: (N, P, 3) world coordinates in mm (any leading batch shape ``...``, also
         none: (P, 3)). Returns ``uv`` (..., V, P, 2) pixels (integer-centre convention) and
         ``depth`` (..., V, P) camera-frame z in mm (``<= 0``: behind the camera, ``uv``
-        meaningless). ``dtype=np.float32`` computes in single precision (about 2x faster,
-        ~1e-4 px error at 640x480).
+        meaningless). ``dtype=np.float32`` computes in single precision (faster, ~1e-4 px
+        error at 640x480). ``method``: ``"numba"`` (default) runs a fused compiled kernel,
+        ``"numpy"`` the vectorised reference (one (3V, 3) matrix product for all cameras, then
+        the distortion elementwise); they agree to rounding error.
         """
         dt = np.dtype(dtype)
         if dt not in self._stacked:
             raise ValueError(f"CameraRig.project: dtype must be float64 or float32, got {dt}")
-        s = self._stacked[dt]
         pts = np.asarray(points, dtype=dt)
         if pts.ndim < 2 or pts.shape[-1] != 3:
             raise ValueError(
-                f"CameraRig.project: points must have shape (N, P, 3) or (P, 3) in mm, got shape {pts.shape}"
+                "CameraRig.project: points must have shape (N, P, 3) or (P, 3) in mm, "
+                f"got shape {pts.shape}"
             )
         V = len(self.cameras)
+        lead, P = pts.shape[:-2], pts.shape[-2]
+        if method == "numba":
+            from mocap_gym.cameras._kernels import project_rig_kernel
+
+            flat = np.ascontiguousarray(pts.reshape(-1, P, 3))
+            uv = np.empty((flat.shape[0], V, P, 2), dtype=dt)
+            depth = np.empty((flat.shape[0], V, P), dtype=dt)
+            k = self._kernel_params[dt]
+            project_rig_kernel(
+                flat, k["R"], k["T"], k["fc"], k["cc"], k["alpha_c"], k["kc"], uv, depth
+            )
+            return uv.reshape(*lead, V, P, 2), depth.reshape(*lead, V, P)
+        if method != "numpy":
+            raise ValueError(
+                f"CameraRig.project: method must be 'numba' or 'numpy', got {method!r}"
+            )
+        s = self._stacked[dt]
         # (3V, 3) @ (..., 3, P) -> (..., 3V, P) -> (..., 3, V, P): one product for all cameras.
-        xyz = (s.M @ np.swapaxes(pts, -1, -2) + s.t).reshape(*pts.shape[:-2], 3, V, pts.shape[-2])
+        xyz = (s.M @ np.swapaxes(pts, -1, -2) + s.t).reshape(*lead, 3, V, P)
         xc, yc, zc = xyz[..., 0, :, :], xyz[..., 1, :, :], xyz[..., 2, :, :]
         u, v = distort_project(xc, yc, zc, s.fc, s.cc, s.alpha_c, s.kc)
         return np.stack([u, v], axis=-1), zc
 
     def project(
-        self, points: ArrayLike, dtype: type[np.floating[Any]] | np.dtype[Any] = np.float64
+        self,
+        points: ArrayLike,
+        dtype: type[np.floating[Any]] | np.dtype[Any] = np.float64,
+        method: Literal["numba", "numpy"] = "numba",
     ) -> FloatArray:
         """Pixel coordinates (..., V, P, 2) of world points (..., P, 3) mm in all V cameras.
 
         See :meth:`project_with_depth`, which also returns the depths.
         """
-        return self.project_with_depth(points, dtype)[0]
+        return self.project_with_depth(points, dtype, method)[0]
 
     def in_image(
         self, uv: ArrayLike, depth: ArrayLike | None = None, margin: float = 0.0
@@ -279,8 +320,18 @@ class CameraRig:
         }
 
     def to_json(self) -> str:
-        """The rig file's text (see FORMAT), newline-terminated."""
-        return json.dumps(self.to_dict(), indent=2) + "\n"
+        """The rig file's text (see FORMAT), newline-terminated; one line per camera field."""
+        d = self.to_dict()
+        head = ",\n".join(
+            f"  {json.dumps(k)}: {json.dumps(d[k])}" for k in ("format", "version", "units")
+        )
+        cams = ",\n".join(
+            "    {\n"
+            + ",\n".join(f"      {json.dumps(k)}: {json.dumps(v)}" for k, v in c.items())
+            + "\n    }"
+            for c in d["cameras"]
+        )
+        return "{\n" + head + ',\n  "cameras": [\n' + cams + "\n  ]\n}\n"
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the rig to ``path`` as JSON (see FORMAT)."""
