@@ -5,3 +5,7 @@ its left side is +X (see :mod:`mocap_gym.body.skeleton`).
 """
 
 __version__ = "0.1.0"
+
+from mocap_gym.envs import register_envs as _register_envs
+
+_register_envs()

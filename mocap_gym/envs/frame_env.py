@@ -1,0 +1,309 @@
+"""``mocap_gym/Frame-v0``: one frame of markerless motion capture as an ask/tell episode."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from mocap_gym.datasets.sequence import Sequence
+from mocap_gym.envs.problem import FrameProblem, Tracking
+
+OBSERVATION_KEYS = (
+    "best_x",
+    "best_fitness",
+    "budget_left",
+    "start_pose",
+    "recent_x",
+    "recent_fitness",
+    "masks",
+)
+DEFAULT_OBSERVATION = ("best_x", "best_fitness", "budget_left")
+
+
+def resolve_sequence(seq: str | Sequence) -> Sequence:
+    """A :class:`Sequence` from itself or from a suite name such as ``"builtin-small/S1_walking"``."""
+    if isinstance(seq, Sequence):
+        return seq
+    if isinstance(seq, str):
+        from mocap_gym.datasets.suites import get_sequence
+
+        return get_sequence(seq)
+    raise ValueError(f"a sequence must be a Sequence or a suite name, got {type(seq).__name__}")
+
+
+class FrameEnv(gym.Env):
+    """
+    ## Description
+    Markerless motion capture (Yeguas-Bolivar et al.): several calibrated cameras watch a person;
+    an agent searches the joint angles of a 3D body model whose silhouettes best match the
+    foreground masks. **One episode is one frame**: the agent proposes batches of candidate
+    poses and receives their silhouette fitness (paper eq. 4–5, in [0, 1], lower is better)
+    until the frame's evaluation budget is spent. Consecutive resets walk through the sequence,
+    each frame starting from the previous frame's best pose, as a tracker does.
+
+    ## Action Space
+    ``Box(-1, 1, (batch_size, D), float64)``: a batch of candidates in the normalised search box
+    around the start pose: ``pose = start + a · radius`` for the layout's DOF (radius 0.5 rad per
+    rotation, ``translation_radius`` mm per translation; SPEC §4). D is 28, 39 or 51. Actions must
+    lie in the box (values outside it, NaN or a wrong shape raise ``ValueError``). When fewer than
+    ``batch_size`` evaluations remain, only the first rows are evaluated (``info["evaluated"]``).
+
+    ## Observation Space
+    A ``Dict`` with the keys chosen by ``observation`` (default ``best_x, best_fitness,
+    budget_left``):
+
+    | key | space | meaning |
+    |---|---|---|
+    | best_x | Box(-1, 1, (D,)) | best candidate so far (0 = the start pose before any) |
+    | best_fitness | Box(0, 1, (1,)) | its fitness (the start pose's fitness before any) |
+    | budget_left | Box(0, 1, (1,)) | fraction of the frame's budget left |
+    | start_pose | Box(-inf, inf, (D,)) | the start pose's layout values (mm, rad) |
+    | recent_x | Box(-1, 1, (K, D)) | the last K evaluated candidates (0 where none yet) |
+    | recent_fitness | Box(0, 1, (K,)) | their fitness (1 where none yet) |
+    | masks | Box(0, 1, (V, h, w), uint8) | the frame's foreground masks, downsampled |
+
+    Ground truth never enters the observation.
+
+    ## Rewards
+    The improvement of the best fitness: ``reward = best_before − best_after ≥ 0``, so an
+    episode's return is ``f(start) − f(best)``. ``info["reward_improvement"]`` names the term.
+
+    ## Starting State
+    ``reset(seed, options)`` chooses ``sequence`` (a name or index of ``sequences``), ``frame``
+    (default: the frame after the previous episode's, 0 at first) and ``start_pose``
+    ((51,) full pose; default: the previous episode's best pose when the frame follows it, the
+    sequence's ``initial_pose`` for frame 0, and the ground-truth pose of frame t−1 for a jump
+    to frame t when it is known).
+
+    ## Episode End
+    Never terminated; truncated exactly when ``budget`` evaluations are spent. At truncation
+    ``info`` adds ``error_mm`` (eq. 20, NaN on frames without valid ground truth) and
+    ``best_pose``. Stepping after truncation raises.
+
+    ## Arguments
+    | parameter | type | default | meaning |
+    |---|---|---|---|
+    | sequences | str, Sequence or list | "builtin-small/S1_walking" | what to track |
+    | layout | str | "39" | DOF layout: "28", "39" or "51" |
+    | budget | int | 500 | fitness evaluations per frame |
+    | batch_size | int | 10 | candidates per step |
+    | backend | str | "fast" | silhouette renderer |
+    | resolution | (int, int) or None | None | (width, height) to work at; None: native |
+    | model_subject | str | "sequence" | tracking body: the recorded subject's shape, or "model" |
+    | translation_radius | float | 100.0 | search radius of the root translation, mm |
+    | rotation_radius | float | 0.5 | search radius of every rotation, rad |
+    | observation | tuple of str | see above | observation keys |
+    | recent | int | 32 | K, candidates kept in ``recent_x`` |
+    | mask_size | (int, int) | (32, 24) | (w, h) of the ``masks`` observation |
+
+    ## Info
+    ``fitness`` (batch_size,) each candidate's fitness (NaN for rows not evaluated),
+    ``evaluated`` rows evaluated, ``best_fitness``, ``evaluations``, ``budget``, ``frame``,
+    ``sequence``, ``start_fitness``, ``reward_improvement``; ``error_mm`` and ``best_pose`` at the
+    episode's end only.
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": []}
+
+    def __init__(
+        self,
+        sequences: str | Sequence | list = "builtin-small/S1_walking",
+        layout: str = "39",
+        budget: int = 500,
+        batch_size: int = 10,
+        backend: str = "fast",
+        resolution: tuple[int, int] | None = None,
+        model_subject: str = "sequence",
+        translation_radius: float = 100.0,
+        rotation_radius: float = 0.5,
+        observation: tuple[str, ...] = DEFAULT_OBSERVATION,
+        recent: int = 32,
+        mask_size: tuple[int, int] = (32, 24),
+    ) -> None:
+        if int(budget) < 1:
+            raise ValueError(f"budget must be a positive number of evaluations, got {budget}")
+        if int(batch_size) < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        unknown = sorted(set(observation) - set(OBSERVATION_KEYS))
+        if unknown or not observation:
+            raise ValueError(f"observation keys must be a non-empty subset of {OBSERVATION_KEYS}, got {observation}")
+        seqs = sequences if isinstance(sequences, list | tuple) else [sequences]
+        if not seqs:
+            raise ValueError("sequences must name at least one sequence")
+        self._seq_specs = list(seqs)
+        self.budget = int(budget)
+        self.batch_size = int(batch_size)
+        self._tracking_args = dict(
+            layout=layout,
+            backend=backend,
+            resolution=resolution,
+            model_subject=model_subject,
+            rotation_radius=rotation_radius,
+            translation_radius=translation_radius,
+        )
+        self.observation_keys = tuple(observation)
+        self.recent = int(recent)
+        self.mask_size = (int(mask_size[0]), int(mask_size[1]))
+        self._trackings: dict[int, Tracking] = {}
+        self._seq_index = 0
+        tracking = self._tracking(0)
+        d = tracking.layout.dim
+        self.dim = d
+        self.action_space = spaces.Box(-1.0, 1.0, (self.batch_size, d), np.float64)
+        v = tracking.sequence.n_cameras
+        w, h = self.mask_size
+        all_spaces = {
+            "best_x": spaces.Box(-1.0, 1.0, (d,), np.float64),
+            "best_fitness": spaces.Box(0.0, 1.0, (1,), np.float64),
+            "budget_left": spaces.Box(0.0, 1.0, (1,), np.float64),
+            "start_pose": spaces.Box(-np.inf, np.inf, (d,), np.float64),
+            "recent_x": spaces.Box(-1.0, 1.0, (self.recent, d), np.float64),
+            "recent_fitness": spaces.Box(0.0, 1.0, (self.recent,), np.float64),
+            "masks": spaces.Box(0, 1, (v, h, w), np.uint8),
+        }
+        self.observation_space = spaces.Dict({k: all_spaces[k] for k in self.observation_keys})
+        self.problem: FrameProblem | None = None
+        self._last: tuple[int, int, np.ndarray] | None = None  # (seq index, frame, best pose)
+        self._truncated = True
+
+    # -- helpers -----------------------------------------------------------------------------
+    def _tracking(self, i: int) -> Tracking:
+        if i not in self._trackings:
+            seq = resolve_sequence(self._seq_specs[i])
+            self._seq_specs[i] = seq
+            self._trackings[i] = Tracking(seq, **self._tracking_args)
+        return self._trackings[i]
+
+    def _seq_lookup(self, key: Any) -> int:
+        if isinstance(key, int | np.integer):
+            if not 0 <= int(key) < len(self._seq_specs):
+                raise ValueError(f"sequence index {key} out of range 0..{len(self._seq_specs) - 1}")
+            return int(key)
+        names = [s.name if isinstance(s, Sequence) else s for s in self._seq_specs]
+        if key not in names:
+            raise ValueError(f"unknown sequence {key!r}; this env has {names}")
+        return names.index(key)
+
+    @property
+    def tracking(self) -> Tracking:
+        return self._tracking(self._seq_index)
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        p = self.problem
+        assert p is not None
+        out: dict[str, np.ndarray] = {}
+        for k in self.observation_keys:
+            if k == "best_x":
+                out[k] = np.zeros(self.dim) if p.best_x is None else p.best_x.copy()
+            elif k == "best_fitness":
+                out[k] = np.array([min(p.best_fitness, p.start_fitness)])
+            elif k == "budget_left":
+                out[k] = np.array([p.remaining / p.budget])
+            elif k == "start_pose":
+                out[k] = self.tracking.layout.from_full(p.start_pose)
+            elif k == "recent_x":
+                out[k] = self._recent_x.copy()
+            elif k == "recent_fitness":
+                out[k] = self._recent_f.copy()
+            elif k == "masks":
+                import cv2
+
+                w, h = self.mask_size
+                m = self.tracking.foreground(p.frame).u8
+                out[k] = np.stack(
+                    [cv2.resize(mi * 255, (w, h), interpolation=cv2.INTER_AREA) >= 128 for mi in m]
+                ).astype(np.uint8)
+        return out
+
+    def _info(self, fitness: np.ndarray | None = None, evaluated: int = 0, reward: float = 0.0):
+        p = self.problem
+        assert p is not None
+        return {
+            "fitness": np.full(self.batch_size, np.nan) if fitness is None else fitness,
+            "evaluated": evaluated,
+            "best_fitness": min(p.best_fitness, p.start_fitness),
+            "evaluations": p.evaluations,
+            "budget": p.budget,
+            "frame": p.frame,
+            "sequence": self.tracking.sequence.name,
+            "start_fitness": p.start_fitness,
+            "reward_improvement": reward,
+        }
+
+    # -- Gymnasium API -------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"sequence", "frame", "start_pose"})
+        if unknown:
+            raise ValueError(f"unknown reset options {unknown}; expected sequence, frame, start_pose")
+        if "sequence" in options:
+            i = self._seq_lookup(options["sequence"])
+            if i != self._seq_index:
+                self._last = None
+            self._seq_index = i
+        tracking = self.tracking
+        seq = tracking.sequence
+        last = self._last
+        if "frame" in options:
+            frame = int(options["frame"])
+        elif last is not None and last[0] == self._seq_index and last[1] + 1 < len(seq):
+            frame = last[1] + 1
+        else:
+            frame = 0
+        if not 0 <= frame < len(seq):
+            raise ValueError(f"frame {frame} out of range for {seq.name!r} ({len(seq)} frames)")
+        if options.get("start_pose") is not None:
+            start = np.asarray(options["start_pose"], dtype=np.float64)
+        elif last is not None and last[0] == self._seq_index and last[1] == frame - 1:
+            start = last[2]
+        elif frame == 0:
+            start = seq.initial_pose
+        elif seq.poses is not None:
+            start = seq.poses[frame - 1]
+        else:
+            raise ValueError(
+                f"no start pose for frame {frame} of {seq.name!r}: pass options['start_pose']"
+            )
+        self.problem = tracking.problem(frame, start, self.budget)
+        self._recent_x = np.zeros((self.recent, self.dim))
+        self._recent_f = np.ones(self.recent)
+        self._truncated = False
+        return self._obs(), self._info()
+
+    def step(self, action):
+        if self.problem is None or self._truncated:
+            raise RuntimeError("step() called on a finished episode: call reset() first")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        p = self.problem
+        n = min(self.batch_size, p.remaining)
+        before = min(p.best_fitness, p.start_fitness)
+        p.check_candidates(a)  # the whole action must be valid, even the unused rows
+        f = p.evaluate(a[:n])
+        after = min(p.best_fitness, p.start_fitness)
+        reward = float(before - after)
+        if self.recent and n:
+            k = min(n, self.recent)
+            self._recent_x = np.concatenate([self._recent_x[k:], a[n - k : n]])
+            self._recent_f = np.concatenate([self._recent_f[k:], np.clip(f[n - k :], 0, 1)])
+        fitness = np.full(self.batch_size, np.nan)
+        fitness[:n] = f
+        info = self._info(fitness, n, reward)
+        self._truncated = p.remaining == 0
+        if self._truncated:
+            best = p.best_pose() if p.best_fitness <= p.start_fitness else p.start_pose.copy()
+            info["best_pose"] = best
+            info["error_mm"] = p.error_mm(best)
+            self._last = (self._seq_index, p.frame, best)
+        return self._obs(), reward, False, self._truncated, info
+
+    def __getstate__(self) -> dict:
+        return self.__dict__.copy()

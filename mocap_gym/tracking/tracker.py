@@ -1,0 +1,241 @@
+"""Track a whole sequence with any optimizer of the zoo, frame after frame (SPEC §4).
+
+Frame 0 starts from the sequence's initial pose, frame t from frame t−1's estimate. In each
+frame the optimizer gets a fresh, fixed budget of fitness evaluations over the normalised box
+``[-1, 1]^D`` around the start pose; its recommendation (the best candidate for evolutionary
+methods, the weighted mean for particle filters) becomes the frame's estimate.
+
+Holistic: all DOF at once. Hierarchical: ``hierarchy`` gives the steps (the paper's six by
+default, or any others as data: ``((name, (joint, ...)), ...)``), run in order with the budget
+split evenly by :class:`optimizers.hierarchical.Hierarchical`.
+
+Seeding: one integer seed reproduces the whole track; frame t's generator is
+``default_rng(SeedSequence(seed, spawn_key=(t,)))``, so results don't depend on how frames are
+scheduled.
+
+A track that diverges (the error stays above ``divergence_mm`` for ``divergence_frames``
+frames in a row) is *reported* in :attr:`TrackResult.diverged_at`; tracking goes on.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mocap_gym.body.layouts import PAPER_HIERARCHY
+from mocap_gym.datasets.sequence import Sequence
+from mocap_gym.envs.problem import Tracking
+
+Hierarchy = tuple[tuple[str, tuple[str, ...]], ...]
+
+
+def frame_rng(seed: int, frame: int) -> np.random.Generator:
+    """The generator of frame ``frame`` of a run seeded ``seed`` (independent of scheduling)."""
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(frame),)))
+
+
+@dataclass
+class TrackResult:
+    """Per-frame results of one track. Arrays are (T,) over the tracked frames."""
+
+    sequence: str
+    optimizer: str
+    options: dict
+    layout: str
+    budget: int
+    seed: int
+    hierarchical: bool
+    frames: np.ndarray
+    error_mm: np.ndarray  # eq. 20 per frame, NaN where the ground truth is invalid
+    fitness: np.ndarray  # fitness of the estimate
+    best_fitness: np.ndarray  # best fitness evaluated in the frame
+    evaluations: np.ndarray
+    wall_s: np.ndarray
+    poses: np.ndarray  # (T, 51) estimates
+    diverged_at: int | None = None
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def mean_error_mm(self) -> float:
+        e = self.error_mm[np.isfinite(self.error_mm)]
+        return float(e.mean()) if e.size else float("nan")
+
+    def to_frame(self):
+        """A pandas DataFrame, one row per frame."""
+        import pandas as pd
+
+        return pd.DataFrame(
+            {
+                "sequence": self.sequence,
+                "algorithm": self.optimizer,
+                "layout": self.layout,
+                "budget": self.budget,
+                "seed": self.seed,
+                "frame": self.frames,
+                "error_mm": self.error_mm,
+                "fitness": self.fitness,
+                "best_fitness": self.best_fitness,
+                "evaluations": self.evaluations,
+                "wall_s": self.wall_s,
+            }
+        )
+
+    def summary(self) -> str:
+        div = "" if self.diverged_at is None else f", DIVERGED at frame {self.diverged_at}"
+        return (
+            f"{self.optimizer} on {self.sequence} ({self.layout} DOF, {self.budget} evals/frame, "
+            f"seed {self.seed}): mean error {self.mean_error_mm:.1f} mm over "
+            f"{int(np.isfinite(self.error_mm).sum())} frames, "
+            f"{self.wall_s.sum():.1f} s{div}"
+        )
+
+
+def make_frame_optimizer(
+    name: str,
+    dim: int,
+    budget: int,
+    rng: np.random.Generator,
+    options: dict | None = None,
+    blocks: list[np.ndarray] | None = None,
+):
+    """An optimizer of the zoo on ``[-1, 1]^dim`` starting at 0 (the start pose).
+
+    With ``blocks`` the optimizer is wrapped hierarchically (H-X).
+    """
+    import optimizers
+
+    opts = dict(options or {})
+    lower, upper = -np.ones(dim), np.ones(dim)
+    if blocks is None:
+        return optimizers.make(
+            name, lower=lower, upper=upper, budget=budget, rng=rng, x0=np.zeros(dim), **opts
+        )
+    return optimizers.make_hierarchical(
+        name,
+        blocks=blocks,
+        lower=lower,
+        upper=upper,
+        budget=budget,
+        rng=rng,
+        x0=np.zeros(dim),
+        **opts,
+    )
+
+
+def track(
+    sequence: Sequence | Tracking,
+    optimizer: str,
+    options: dict[str, Any] | None = None,
+    *,
+    layout: str = "39",
+    budget: int = 500,
+    hierarchy: Hierarchy | str | None = None,
+    seed: int = 0,
+    backend: str = "fast",
+    resolution: tuple[int, int] | None = None,
+    model_subject: str = "sequence",
+    frames: range | slice | None = None,
+    divergence_mm: float = 250.0,
+    divergence_frames: int = 5,
+    progress: bool = False,
+) -> TrackResult:
+    """Track ``sequence`` with the zoo optimizer ``optimizer`` (a registry name, e.g. ``"cmaes"``).
+
+    ``hierarchy``: None (holistic), ``"paper"`` (the 6 steps of SPEC §4) or steps as data. The
+    other arguments are those of :class:`mocap_gym.envs.problem.Tracking`. Returns a
+    :class:`TrackResult`.
+    """
+    if isinstance(sequence, Tracking):
+        tracking = sequence
+    else:
+        tracking = Tracking(
+            sequence,
+            layout=layout,
+            backend=backend,
+            resolution=resolution,
+            model_subject=model_subject,
+        )
+    seq = tracking.sequence
+    budget = int(budget)
+    if budget < 1:
+        raise ValueError(f"budget must be >= 1, got {budget}")
+    if hierarchy == "paper":
+        hierarchy = PAPER_HIERARCHY
+    elif isinstance(hierarchy, str):
+        raise ValueError(f"hierarchy must be None, 'paper' or steps as data, got {hierarchy!r}")
+    blocks = tracking.layout.blocks(hierarchy) if hierarchy is not None else None
+    if frames is None:
+        idx = np.arange(len(seq))
+    elif isinstance(frames, slice):
+        idx = np.arange(len(seq))[frames]
+    else:
+        idx = np.asarray(list(frames), dtype=int)
+    if idx.size == 0:
+        raise ValueError("no frames to track")
+    if np.any(np.diff(idx) != 1):
+        raise ValueError("frames must be consecutive: each frame starts from the previous estimate")
+    # validate the optimizer and its options before the first frame
+    make_frame_optimizer(optimizer, tracking.layout.dim, budget, frame_rng(seed, 0), options, blocks)
+
+    n = idx.size
+    out = {k: np.full(n, np.nan) for k in ("error", "fitness", "best", "wall")}
+    evals = np.zeros(n, dtype=np.int64)
+    poses = np.zeros((n, 51))
+    estimate = (
+        seq.initial_pose if idx[0] == 0 or seq.poses is None else seq.poses[idx[0] - 1]
+    ).astype(np.float64)
+    diverged_at, bad_run = None, 0
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=n, desc=f"{optimizer} {seq.name}", unit="frame", leave=False)
+    for i, t in enumerate(idx):
+        t0 = time.perf_counter()
+        problem = tracking.problem(int(t), estimate, budget)
+        opt = make_frame_optimizer(
+            optimizer, tracking.layout.dim, budget, frame_rng(seed, int(t)), options, blocks
+        )
+        while problem.remaining > 0 and not opt.stop():
+            x = opt.ask()
+            opt.tell(x, problem.evaluate(x))
+        x_est = np.clip(np.asarray(opt.recommend(), dtype=np.float64), -1.0, 1.0)
+        estimate = problem.to_full(x_est[None])[0]
+        out["wall"][i] = time.perf_counter() - t0
+        out["fitness"][i] = problem._fitness(estimate[None])[0]  # diagnostic, outside the budget
+        out["best"][i] = problem.best_fitness
+        out["error"][i] = problem.error_mm(estimate)
+        evals[i] = problem.evaluations
+        poses[i] = estimate
+        if out["error"][i] > divergence_mm:
+            bad_run += 1
+            if bad_run >= divergence_frames and diverged_at is None:
+                diverged_at = int(idx[i - divergence_frames + 1])
+        else:
+            bad_run = 0
+        if bar is not None:
+            bar.set_postfix(err=f"{out['error'][i]:.0f}mm")
+            bar.update()
+    if bar is not None:
+        bar.close()
+    return TrackResult(
+        sequence=seq.name,
+        optimizer=optimizer if blocks is None else f"h-{optimizer}",
+        options=dict(options or {}),
+        layout=tracking.layout.name,
+        budget=budget,
+        seed=int(seed),
+        hierarchical=blocks is not None,
+        frames=idx,
+        error_mm=out["error"],
+        fitness=out["fitness"],
+        best_fitness=out["best"],
+        evaluations=evals,
+        wall_s=out["wall"],
+        poses=poses,
+        diverged_at=diverged_at,
+        meta={"backend": tracking.renderer.name, "resolution": tracking.resolution},
+    )
