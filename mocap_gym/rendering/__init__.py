@@ -1,1 +1,47 @@
-"""mocap_gym.rendering"""
+"""Silhouette renderers behind one interface (:class:`~mocap_gym.rendering.base.SilhouetteRenderer`).
+
+Backends, by name (:func:`backends`, :func:`make_renderer`):
+
+* ``"fast"`` (default): :class:`mocap_gym.rendering.fast.FastRenderer`, numba scan-line spans of
+  the rigid tracking model's part hulls; CPU, single-threaded.
+* ``"pyrender"``: :class:`mocap_gym.rendering.pyrender_backend.PyrenderRenderer`, OpenGL via
+  pyrender, the correctness reference and visualiser. Imported lazily, so this package imports
+  without pyrender installed.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from mocap_gym.rendering.base import SilhouetteRenderer
+
+#: Backend name -> "module:Class", imported on first use.
+_BACKENDS: dict[str, str] = {
+    "fast": "mocap_gym.rendering.fast:FastRenderer",
+    "pyrender": "mocap_gym.rendering.pyrender_backend:PyrenderRenderer",
+}
+DEFAULT_BACKEND = "fast"
+
+
+def backends() -> tuple[str, ...]:
+    """Names of the registered backends (whether or not their dependencies are installed)."""
+    return tuple(_BACKENDS)
+
+
+def backend_class(backend: str) -> type[SilhouetteRenderer]:
+    """The renderer class of ``backend``; ValueError if unknown, ImportError if not installed."""
+    if backend not in _BACKENDS:
+        raise ValueError(f"unknown rendering backend {backend!r}; available: {list(_BACKENDS)}")
+    module, cls = _BACKENDS[backend].split(":")
+    return getattr(importlib.import_module(module), cls)
+
+
+def make_renderer(
+    backend: str, rig, body, geometry: str = "parts", **kw: Any
+) -> SilhouetteRenderer:
+    """Build the renderer ``backend`` for a camera rig and a body; ``kw`` go to its constructor."""
+    return backend_class(backend)(rig, body, geometry, **kw)
+
+
+__all__ = ["DEFAULT_BACKEND", "SilhouetteRenderer", "backend_class", "backends", "make_renderer"]
