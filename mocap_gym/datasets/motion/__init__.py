@@ -1,0 +1,1 @@
+"""Motion: BVH and ASF/AMC readers, retargeting onto our skeleton, resampling, procedural motion."""
