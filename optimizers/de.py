@@ -1,0 +1,245 @@
+"""Differential evolution: role differentiation & malleable mating, and plain DE/rand/1/bin.
+
+Sources:
+
+* R. Storn and K. Price, "Differential evolution – a simple and efficient heuristic for global
+  optimization over continuous spaces", J. Global Optimization 11, 1997 (DE/rand/1/bin,
+  eq. 15–16 of the paper this project reproduces).
+* C. García-Martínez, F. J. Rodríguez and M. Lozano, "Role differentiation and malleable mating
+  for differential evolution: an analysis on large-scale optimisation", Soft Computing 15, 2011
+  (Fig. 5 of the paper this project reproduces).
+
+:class:`DE` follows Fig. 5. Each generation, with the population sorted by loss:
+``P`` = best ``N_P``, ``L`` = best ``N_L``, ``C`` = worst ``N_C`` members, and every member is a
+*receiving* vector ``x^R`` once:
+
+1. the *placing* vector ``x^P`` is drawn uniformly from ``P \\ {x^R}``;
+2. its mating parameters ``(α_L, α_C)`` are altered randomly:
+   ``α' = clip(α + N(0, alpha_sigma²), 0, 1)``;
+3. the *leading* vector ``x^L`` is chosen from ``L \\ {x^R, x^P}`` and the *correcting* vector
+   ``x^C`` from ``C \\ {x^R, x^P, x^L}`` by assortative mating with ``x^P``: candidates are
+   ranked by Euclidean distance to ``x^P`` and the one at rank ``round(α' · (k - 1))`` of the
+   ``k`` candidates is taken (``α' = 0``: the most similar, positive assortative mating;
+   ``α' = 1``: the most dissimilar, negative assortative mating). Where a pool minus the
+   excluded vectors is empty, the whole population minus them is used;
+4. donor ``V = x^P + F (x^L - x^C)``, binomial crossover with ``x^R`` (eq. 16), then the trial
+   ``U`` carries ``α'``, and replaces ``x^R`` (with its parameters) if its loss is not worse.
+
+Fig. 5 leaves the exact form of "alter randomly" and of the assortative mating open; the two
+rules above are this implementation's reading. Initial ``α`` are uniform in ``[0, 1]``.
+
+:class:`DERand1Bin` is the classic scheme of eq. 15–16: ``V = x_r1 + F (x_r2 - x_r3)``, with
+``r1, r2, r3`` distinct and different from ``i``.
+
+Defaults (Table 3): ``popsize=10`` (N), ``n_placing = n_leading = n_correcting = 5``,
+``CR=0.9``, ``F=0.5``; initial population uniform in the box (``spread0=None``) or, if
+``spread0`` is given, ``x0 + spread0 · h · N(0, I)``. Trial vectors outside the box are clipped
+onto it. Invalid losses rank worst and never replace a valid member.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from optimizers.base import GenerationalOptimizer
+
+__all__ = ["DE", "DERand1Bin"]
+
+
+def _pick_uniform(mask: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """For each row of the ``(N, N)`` bool ``mask``, a uniformly drawn column where it is True."""
+    keys = np.where(mask, rng.random(mask.shape), -1.0)
+    return np.argmax(keys, axis=1)
+
+
+def _pick_ranked(mask: np.ndarray, dist: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """For each row, the allowed column at distance rank ``round(alpha · (k - 1))``."""
+    d = np.where(mask, dist, np.inf)
+    order = np.argsort(d, axis=1, kind="stable")
+    k = mask.sum(axis=1)
+    rank = np.rint(alpha * (k - 1)).astype(np.int64)
+    return order[np.arange(mask.shape[0]), rank]
+
+
+class _DEBase(GenerationalOptimizer):
+    """Population, F / CR, initialisation, crossover and selection shared by both DE schemes."""
+
+    def __init__(
+        self,
+        dim: int | None = None,
+        *,
+        popsize: int = 10,
+        F: float = 0.5,
+        CR: float = 0.9,
+        spread0: float | Sequence[float] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(dim, **kwargs)
+        if int(popsize) != popsize or popsize < 4:
+            raise ValueError(f"popsize must be an int >= 4, got {popsize!r}")
+        self.popsize = int(popsize)
+        self.F = F
+        self.CR = CR
+        self.spread0 = None if spread0 is None else np.broadcast_to(
+            np.asarray(spread0, dtype=np.float64), (self.dim,)
+        ).copy()
+        self._pop: np.ndarray | None = None
+        self._fit: np.ndarray | None = None
+
+    @property
+    def F(self) -> float:
+        """Differential weight ``F > 0`` (settable)."""
+        return self._F
+
+    @F.setter
+    def F(self, value: float) -> None:
+        if not float(value) > 0:
+            raise ValueError(f"F must be > 0, got {value}")
+        self._F = float(value)
+
+    @property
+    def CR(self) -> float:
+        """Crossover rate ``CR`` in ``[0, 1]`` (settable)."""
+        return self._CR
+
+    @CR.setter
+    def CR(self, value: float) -> None:
+        if not 0.0 <= float(value) <= 1.0:
+            raise ValueError(f"CR must be in [0, 1], got {value}")
+        self._CR = float(value)
+
+    @property
+    def population(self) -> np.ndarray | None:
+        """``(N, D)`` current population (``None`` before the first generation is told)."""
+        return None if self._pop is None else self._pop.copy()
+
+    def _initial(self) -> np.ndarray:
+        n = self.popsize
+        if self.spread0 is None:
+            return self._rng.uniform(self.lower, self.upper, size=(n, self.dim))
+        return self.x0 + self._rng.standard_normal((n, self.dim)) * (self.spread0 * self.halfwidth)
+
+    def _crossover(self, target: np.ndarray, donor: np.ndarray) -> np.ndarray:
+        n, d = target.shape
+        cross = self._rng.random((n, d)) <= self._CR
+        cross[np.arange(n), self._rng.integers(d, size=n)] = True
+        return np.where(cross, donor, target)
+
+    def _donors(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _sample_generation(self) -> np.ndarray:
+        if self._pop is None:
+            return self._initial()
+        return self._crossover(self._pop, self._donors())
+
+    def _update(self, x: np.ndarray, losses: np.ndarray) -> None:
+        if self._pop is None:
+            self._pop, self._fit = x.copy(), losses.copy()
+            return
+        assert self._fit is not None
+        better = (losses <= self._fit) & np.isfinite(losses)
+        self._pop[better] = x[better]
+        self._fit[better] = losses[better]
+        self._accepted(better)
+
+    def _accepted(self, better: np.ndarray) -> None:
+        pass
+
+
+class DERand1Bin(_DEBase):
+    """Classic DE/rand/1/bin (eq. 15–16).
+
+    Args:
+        popsize: N (default 10, >= 4). F: 0.5. CR: 0.9. spread0: see the module docstring.
+    """
+
+    name = "de-rand-1-bin"
+
+    def _donors(self) -> np.ndarray:
+        assert self._pop is not None
+        n = self.popsize
+        keys = self._rng.random((n, n))
+        np.fill_diagonal(keys, np.inf)
+        r = np.argsort(keys, axis=1)[:, :3]
+        p = self._pop
+        return p[r[:, 0]] + self._F * (p[r[:, 1]] - p[r[:, 2]])
+
+
+class DE(_DEBase):
+    """DE with role differentiation and malleable mating (Fig. 5; see the module docstring).
+
+    Args:
+        popsize: N (default 10). n_placing, n_leading, n_correcting: N_P, N_L, N_C (default 5).
+        F: 0.5. CR: 0.9. alpha_sigma: std of the random alteration of α (default 0.1).
+        spread0: see the module docstring.
+
+    Attributes:
+        alphas: ``(N, 2)`` each member's ``(α_L, α_C)``.
+    """
+
+    name = "de"
+
+    def __init__(
+        self,
+        dim: int | None = None,
+        *,
+        popsize: int = 10,
+        n_placing: int = 5,
+        n_leading: int = 5,
+        n_correcting: int = 5,
+        F: float = 0.5,
+        CR: float = 0.9,
+        alpha_sigma: float = 0.1,
+        spread0: float | Sequence[float] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(dim, popsize=popsize, F=F, CR=CR, spread0=spread0, **kwargs)
+        for label, v in (("n_placing", n_placing), ("n_leading", n_leading),
+                         ("n_correcting", n_correcting)):
+            if int(v) != v or not 1 <= v <= self.popsize:
+                raise ValueError(f"{label} must be an int in [1, popsize={self.popsize}], got {v!r}")
+        self.n_placing, self.n_leading, self.n_correcting = int(n_placing), int(n_leading), int(n_correcting)
+        if not alpha_sigma >= 0:
+            raise ValueError(f"alpha_sigma must be >= 0, got {alpha_sigma}")
+        self.alpha_sigma = float(alpha_sigma)
+        self.alphas = self._rng.uniform(0.0, 1.0, size=(self.popsize, 2))
+        self._trial_alphas: np.ndarray | None = None
+
+    def _donors(self) -> np.ndarray:
+        assert self._pop is not None and self._fit is not None
+        n, pop = self.popsize, self._pop
+        ids = np.arange(n)
+        order = np.argsort(self._fit, kind="stable")
+        in_p = np.zeros(n, bool)
+        in_p[order[: self.n_placing]] = True
+        in_l = np.zeros(n, bool)
+        in_l[order[: self.n_leading]] = True
+        in_c = np.zeros(n, bool)
+        in_c[order[n - self.n_correcting :]] = True
+        free = ids[None, :] != ids[:, None]  # excludes the receiving vector x^R = row i
+
+        def pool(member: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+            m = member[None, :] & allowed
+            empty = ~m.any(axis=1)
+            m[empty] = allowed[empty]
+            return m
+
+        p = _pick_uniform(pool(in_p, free), self._rng)
+        alpha = np.clip(
+            self.alphas[p] + self.alpha_sigma * self._rng.standard_normal((n, 2)), 0.0, 1.0
+        )
+        dist = np.linalg.norm(pop[p][:, None, :] - pop[None, :, :], axis=2)
+        free &= ids[None, :] != p[:, None]
+        lead = _pick_ranked(pool(in_l, free), dist, alpha[:, 0])
+        free &= ids[None, :] != lead[:, None]
+        corr = _pick_ranked(pool(in_c, free), dist, alpha[:, 1])
+        self._trial_alphas = alpha
+        return pop[p] + self._F * (pop[lead] - pop[corr])
+
+    def _accepted(self, better: np.ndarray) -> None:
+        assert self._trial_alphas is not None
+        self.alphas[better] = self._trial_alphas[better]
