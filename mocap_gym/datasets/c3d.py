@@ -50,6 +50,11 @@ class C3DData:
     parameters: dict[str, Any] = field(repr=False)
 
 
+def _i8(byte: int) -> int:
+    """A byte as a signed int8."""
+    return byte - 256 if byte > 127 else byte
+
+
 def _dec_to_ieee(raw: bytes, count: int) -> np.ndarray:
     """DEC (VAX F) floats -> float32: swap the 16-bit halves, read as IEEE, divide by 4."""
     b = np.frombuffer(raw, dtype=np.uint8, count=4 * count).reshape(-1, 4)
@@ -96,8 +101,8 @@ def _parse_parameters(r: _Reader, start_block: int) -> dict[str, Any]:
     raw_params: list[tuple[int, str, Any]] = []
     off = base + 4
     while off + 2 <= end:
-        n_chars = abs(np.int8(r.data[off]))
-        gid = int(np.int8(r.data[off + 1]))
+        n_chars = abs(_i8(r.data[off]))
+        gid = int(_i8(r.data[off + 1]))
         if n_chars == 0:
             break
         name = r.data[off + 2 : off + 2 + n_chars].decode("ascii", "replace").strip().upper()
@@ -107,7 +112,7 @@ def _parse_parameters(r: _Reader, start_block: int) -> dict[str, Any]:
         if gid < 0:
             groups[-gid] = name
         else:
-            dtype = int(np.int8(r.data[body]))
+            dtype = int(_i8(r.data[body]))
             ndim = r.data[body + 1]
             dims = list(r.data[body + 2 : body + 2 + ndim])
             q = body + 2 + ndim
