@@ -379,12 +379,12 @@ def _read_meta(root: Path) -> dict:
         raise ValueError(
             f"{root}: an unfinished sequence (its writer was interrupted); regenerate it"
         )
+    hint = ""
+    if root.with_name(root.name + ".partial").exists():
+        hint = f" (found {root.name}.partial: an interrupted write; regenerate it)"
     if not root.is_dir():
-        raise ValueError(f"{root}: not a folder; expected a {FORMAT} sequence folder")
+        raise ValueError(f"{root}: not a folder; expected a {FORMAT} sequence folder{hint}")
     if not p.is_file():
-        hint = ""
-        if root.with_name(root.name + ".partial").exists():
-            hint = f" (found {root.name}.partial: an interrupted write; regenerate it)"
         raise ValueError(f"{p}: missing; {root} is not a complete {FORMAT} sequence{hint}")
     try:
         meta = json.loads(p.read_text(encoding="utf-8"))
