@@ -278,3 +278,16 @@ def test_background_model_shadow_suppression():
     assert plain.foreground(img.astype(np.uint8))[32:, 32:].mean() > 0.9  # no shadow model
     with pytest.raises(ValueError, match="fit"):
         BackgroundModel().foreground(img.astype(np.uint8))
+
+
+def test_humaneva_sequence_saves_to_disk_format(humaneva_root, tmp_path):
+    from mocap_gym.datasets.format import load_sequence, save_sequence
+
+    seq = load_humaneva(humaneva_root, cameras=("C1", "C2"), n_frames=4)
+    save_sequence(seq, tmp_path / "he", images="png")
+    d = load_sequence(tmp_path / "he")
+    assert d.rig == seq.rig and d.poses is None and d.metadata["action"] == "Walking"
+    for t in range(4):
+        np.testing.assert_array_equal(d.masks(t), seq.masks(t))
+        np.testing.assert_array_equal(d.images(t), seq.images(t))
+    np.testing.assert_array_equal(d.markers, seq.markers)
