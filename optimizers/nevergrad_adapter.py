@@ -15,12 +15,15 @@ the options, e.g. ``make("ng:ParametrizedCMA", ..., popsize=12)``).
   ``numpy.random.RandomState`` seeded from the Generator.
 * Batches: ``num_workers = batch_size`` (default 10) and ``ask(n)`` asks nevergrad ``n`` times.
 * Budget: nevergrad's ``budget`` is the zoo budget; the base class never asks more.
-* Invalid losses are told as ``5e20``, nevergrad's own cap for "very bad".
+* Invalid losses are told as ``1e20`` (nevergrad clips anything from ``5e20`` on, warning).
+* Global state: some nevergrad code paths touch the global ``np.random`` state; every call into
+  nevergrad runs inside :func:`_global_numpy_state_kept`, which restores that state afterwards.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -29,7 +32,17 @@ from optimizers.base import Optimizer
 
 __all__ = ["NevergradOptimizer", "nevergrad_factory", "nevergrad_names"]
 
-_BAD_LOSS = 5.0e20
+_BAD_LOSS = 1.0e20  # below nevergrad's 5e20 cap, which warns
+
+
+@contextlib.contextmanager
+def _global_numpy_state_kept() -> Iterator[None]:
+    """Run a block and restore the global ``np.random`` state afterwards."""
+    state = np.random.get_state()  # noqa: NPY002 - saved to be restored, never drawn from
+    try:
+        yield
+    finally:
+        np.random.set_state(state)  # noqa: NPY002
 
 
 def nevergrad_names() -> list[str]:
@@ -94,31 +107,38 @@ class NevergradOptimizer(Optimizer):
                 f"ng:{optimizer} takes no options (got {sorted(options)}); only batch_size and "
                 "sigma0 — use a configurable family such as ng:ParametrizedCMA for options"
             )
-        if takes_options:
-            factory = factory(**options)
         self.optimizer_name = optimizer
-        param = ng.p.Array(init=np.array(self.x0), lower=np.array(self.lower),
-                           upper=np.array(self.upper))
+        sigma = None
         if sigma0 is not None:
-            s = np.broadcast_to(np.asarray(sigma0, dtype=np.float64), (self.dim,))
-            if np.any(~np.isfinite(s)) or np.any(s <= 0):
+            sigma = np.broadcast_to(np.asarray(sigma0, dtype=np.float64), (self.dim,))
+            if np.any(~np.isfinite(sigma)) or np.any(sigma <= 0):
                 raise ValueError("sigma0 must be > 0 (fraction of the box half-width)")
-            param.set_mutation(sigma=s * self.halfwidth)
-        param.random_state = np.random.RandomState(int(self._rng.integers(2**32)))
-        self.ng_optimizer = factory(parametrization=param, budget=self.budget,
-                                    num_workers=self._batch)
+        seed = int(self._rng.integers(2**32))
+        with _global_numpy_state_kept():  # ng.p.Array(lower=, upper=) touches np.random
+            if takes_options:
+                factory = factory(**options)
+            param = ng.p.Array(init=np.array(self.x0), lower=np.array(self.lower),
+                               upper=np.array(self.upper))
+            if sigma is not None:
+                param.set_mutation(sigma=sigma * self.halfwidth)
+            param.random_state = np.random.RandomState(seed)
+            self.ng_optimizer = factory(parametrization=param, budget=self.budget,
+                                        num_workers=self._batch)
         self._candidates: dict[int, Any] = {}
 
     def _default_n(self) -> int:
         return self._batch
 
     def _ask(self, n: int) -> np.ndarray:
-        cands = [self.ng_optimizer.ask() for _ in range(n)]
+        with _global_numpy_state_kept():
+            cands = [self.ng_optimizer.ask() for _ in range(n)]
         first = self._next_ticket
         for k, c in enumerate(cands):
             self._candidates[first + k] = c
         return np.stack([np.asarray(c.value, dtype=np.float64) for c in cands])
 
     def _tell(self, x: np.ndarray, losses: np.ndarray, tickets: np.ndarray) -> None:
-        for t, f in zip(tickets.tolist(), losses.tolist(), strict=True):
-            self.ng_optimizer.tell(self._candidates.pop(t), f if np.isfinite(f) else _BAD_LOSS)
+        with _global_numpy_state_kept():
+            for t, f in zip(tickets.tolist(), losses.tolist(), strict=True):
+                loss = f if np.isfinite(f) else _BAD_LOSS
+                self.ng_optimizer.tell(self._candidates.pop(t), loss)
