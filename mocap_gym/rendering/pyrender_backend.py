@@ -32,9 +32,13 @@ model and docs/rendering.md for measurements):
   construction, through the inverse distortion (Bouguet's fixed-point iteration, checked to
   1e-3 px by re-projecting) to the pinhole image, and takes the nearest pinhole pixel. Geometry is
   exact (curved edges come out curved); the only error is that nearest-neighbour sampling, at
-  most half a pinhole pixel at silhouette boundaries. ``supersample=s`` renders the pinhole at
-  s-times the resolution and shrinks that to 0.5/s pixel. Pre-distorting the vertices instead
-  would bend nothing between them (wrong for large triangles such as the hull faces).
+  most half a pinhole pixel at silhouette boundaries. ``supersample=s`` (odd) renders the pinhole
+  at s-times the resolution and shrinks that to 0.5/s pixel. Measured on the default rig (mild
+  barrel distortion, 640x480, tracking model, 8 poses), mean IoU against ``supersample=7``:
+  0.989 at s=1 (95 ms per 4-camera pose on llvmpipe), 0.994 at s=3 (0.5 s), 0.996 at s=5
+  (2.3 s). Cameras without distortion are drawn 1:1 at s=1, exactly. Pre-distorting the
+  vertices instead would bend nothing between them (wrong for large triangles such as the
+  hull faces).
 
 pyrender has no batching: every candidate and camera is one GL draw (~13 ms at 640x480 on
 llvmpipe), so the loop over candidates in :meth:`render` is inherent. Use the fast backend for
@@ -167,7 +171,8 @@ class PyrenderRenderer(SilhouetteRenderer):
     ``rig``         CameraRig                      cameras (one image size for all)
     ``body``        BodyModel                      the subject (``load_body(...)``)
     ``geometry``    str                   skinned  ``"skinned"`` (LBS mesh) or ``"parts"`` (hulls)
-    ``supersample`` int                   1        pinhole canvas scale for distorted cameras
+    ``supersample`` int                   1        pinhole canvas scale (1, 3, 5, 7) for
+                                                   distorted cameras (see the module docstring)
     ``znear``       float                 50.0     near clipping plane, mm
     ``zfar``        float                 50000.0  far clipping plane, mm
     ``color``       (4,) float            SKIN     base colour (linear RGBA) of the material
@@ -199,8 +204,10 @@ class PyrenderRenderer(SilhouetteRenderer):
         super().__init__(rig, body, geometry)
         if isinstance(supersample, bool) or not isinstance(supersample, (int, np.integer)):
             raise ValueError(f"supersample must be a positive integer, got {supersample!r}")
-        if not 1 <= supersample <= 8:
-            raise ValueError(f"supersample must be in 1..8, got {supersample}")
+        if supersample not in (1, 3, 5, 7):
+            # Odd only: with an even factor every image pixel centre of an undistorted region maps
+            # half-way between two canvas samples, and rounding the tie biases edges by 0.5/s px.
+            raise ValueError(f"supersample must be 1, 3, 5 or 7 (odd), got {supersample}")
         if not (0 < znear < zfar and math.isfinite(zfar)):
             raise ValueError(f"need 0 < znear < zfar < inf (mm), got znear={znear}, zfar={zfar}")
         self.supersample = int(supersample)
