@@ -60,7 +60,7 @@ class FrameEnv(gym.Env):
     | best_x | Box(-1, 1, (D,)) | best candidate so far (0 = the start pose before any) |
     | best_fitness | Box(0, 1, (1,)) | its fitness (the start pose's fitness before any) |
     | budget_left | Box(0, 1, (1,)) | fraction of the frame's budget left |
-    | start_pose | Box(-inf, inf, (D,)) | the start pose's layout values (mm, rad) |
+    | start_pose | Box((D,)) | the start pose's layout values (mm within ±1e5, angles wrapped to [-π, π)) |
     | recent_x | Box(-1, 1, (K, D)) | the last K evaluated candidates (0 where none yet) |
     | recent_fitness | Box(0, 1, (K,)) | their fitness (1 where none yet) |
     | masks | Box(0, 1, (V, h, w), uint8) | the frame's foreground masks, downsampled |
@@ -132,7 +132,9 @@ class FrameEnv(gym.Env):
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         unknown = sorted(set(observation) - set(OBSERVATION_KEYS))
         if unknown or not observation:
-            raise ValueError(f"observation keys must be a non-empty subset of {OBSERVATION_KEYS}, got {observation}")
+            raise ValueError(
+                f"observation keys must be a non-empty subset of {OBSERVATION_KEYS}, got {observation}"
+            )
         seqs = sequences if isinstance(sequences, list | tuple) else [sequences]
         if not seqs:
             raise ValueError("sequences must name at least one sequence")
@@ -155,6 +157,8 @@ class FrameEnv(gym.Env):
         tracking = self._tracking(0)
         d = tracking.layout.dim
         self.dim = d
+        is_t = np.array([a.startswith("t") for _, a in tracking.layout.dofs])
+        self._pose_bound = np.where(is_t, 1e5, np.pi)
         self.action_space = spaces.Box(-1.0, 1.0, (self.batch_size, d), np.float64)
         v = tracking.sequence.n_cameras
         w, h = self.mask_size
@@ -162,7 +166,7 @@ class FrameEnv(gym.Env):
             "best_x": spaces.Box(-1.0, 1.0, (d,), np.float64),
             "best_fitness": spaces.Box(0.0, 1.0, (1,), np.float64),
             "budget_left": spaces.Box(0.0, 1.0, (1,), np.float64),
-            "start_pose": spaces.Box(-np.inf, np.inf, (d,), np.float64),
+            "start_pose": spaces.Box(-self._pose_bound, self._pose_bound, (d,), np.float64),
             "recent_x": spaces.Box(-1.0, 1.0, (self.recent, d), np.float64),
             "recent_fitness": spaces.Box(0.0, 1.0, (self.recent,), np.float64),
             "masks": spaces.Box(0, 1, (v, h, w), np.uint8),
@@ -206,7 +210,10 @@ class FrameEnv(gym.Env):
             elif k == "budget_left":
                 out[k] = np.array([p.remaining / p.budget])
             elif k == "start_pose":
-                out[k] = self.tracking.layout.from_full(p.start_pose)
+                v = self.tracking.layout.from_full(p.start_pose)
+                rot = self._pose_bound == np.pi
+                v[rot] = (v[rot] + np.pi) % (2 * np.pi) - np.pi
+                out[k] = np.clip(v, -self._pose_bound, self._pose_bound)
             elif k == "recent_x":
                 out[k] = self._recent_x.copy()
             elif k == "recent_fitness":
@@ -242,7 +249,9 @@ class FrameEnv(gym.Env):
         options = dict(options or {})
         unknown = sorted(set(options) - {"sequence", "frame", "start_pose"})
         if unknown:
-            raise ValueError(f"unknown reset options {unknown}; expected sequence, frame, start_pose")
+            raise ValueError(
+                f"unknown reset options {unknown}; expected sequence, frame, start_pose"
+            )
         if "sequence" in options:
             i = self._seq_lookup(options["sequence"])
             if i != self._seq_index:

@@ -55,7 +55,9 @@ class Tracking:
         from mocap_gym.rendering import make_renderer
 
         if not isinstance(sequence, Sequence):
-            raise ValueError(f"sequence must be a mocap_gym Sequence, got {type(sequence).__name__}")
+            raise ValueError(
+                f"sequence must be a mocap_gym Sequence, got {type(sequence).__name__}"
+            )
         self.sequence = sequence
         self.layout = (
             layout
@@ -131,7 +133,9 @@ class FrameProblem:
         if self.budget < 1:
             raise ValueError(f"budget must be >= 1 evaluation, got {self.budget}")
         if self.start_pose.shape != (51,) or not np.all(np.isfinite(self.start_pose)):
-            raise ValueError(f"start_pose must be a finite (51,) full pose, got {self.start_pose.shape}")
+            raise ValueError(
+                f"start_pose must be a finite (51,) full pose, got {self.start_pose.shape}"
+            )
         self.tracking.sequence._check_frame(self.frame)
         self.fg = self.tracking.foreground(self.frame)
         # reference value, not counted in the budget

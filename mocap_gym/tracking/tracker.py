@@ -7,7 +7,8 @@ methods, the weighted mean for particle filters) becomes the frame's estimate.
 
 Holistic: all DOF at once. Hierarchical: ``hierarchy`` gives the steps (the paper's six by
 default, or any others as data: ``((name, (joint, ...)), ...)``), run in order with the budget
-split evenly by :class:`optimizers.hierarchical.Hierarchical`.
+split evenly by :class:`optimizers.hierarchical.Hierarchical` (``optimizers.make(...,
+hierarchy=blocks)``).
 
 Seeding: one integer seed reproduces the whole track; frame t's generator is
 ``default_rng(SeedSequence(seed, spawn_key=(t,)))``, so results don't depend on how frames are
@@ -109,18 +110,14 @@ def make_frame_optimizer(
 
     opts = dict(options or {})
     lower, upper = -np.ones(dim), np.ones(dim)
-    if blocks is None:
-        return optimizers.make(
-            name, lower=lower, upper=upper, budget=budget, rng=rng, x0=np.zeros(dim), **opts
-        )
-    return optimizers.make_hierarchical(
+    return optimizers.make(
         name,
-        blocks=blocks,
         lower=lower,
         upper=upper,
         budget=budget,
         rng=rng,
         x0=np.zeros(dim),
+        hierarchy=blocks,
         **opts,
     )
 
@@ -144,7 +141,10 @@ def track(
 ) -> TrackResult:
     """Track ``sequence`` with the zoo optimizer ``optimizer`` (a registry name, e.g. ``"cmaes"``).
 
-    ``hierarchy``: None (holistic), ``"paper"`` (the 6 steps of SPEC §4) or steps as data. The
+    ``hierarchy``: None (holistic), ``"paper"`` (the 6 steps of SPEC §4) or steps as data; the
+    name ``"h-<name>"`` is short for ``<name>`` with ``hierarchy="paper"``. ``"psapf"`` takes its
+    partitions from the hierarchy (the paper's six steps unless given) when its ``partitions``
+    option is not set. The
     other arguments are those of :class:`mocap_gym.envs.problem.Tracking`. Returns a
     :class:`TrackResult`.
     """
@@ -166,7 +166,19 @@ def track(
         hierarchy = PAPER_HIERARCHY
     elif isinstance(hierarchy, str):
         raise ValueError(f"hierarchy must be None, 'paper' or steps as data, got {hierarchy!r}")
+    if optimizer.startswith("h-"):
+        if hierarchy is not None:
+            raise ValueError(f"{optimizer!r} is already hierarchical; do not pass hierarchy too")
+        optimizer, hierarchy = optimizer[2:], PAPER_HIERARCHY
     blocks = tracking.layout.blocks(hierarchy) if hierarchy is not None else None
+    options = dict(options or {})
+    if optimizer == "psapf" and "partitions" not in options:
+        # PSAPF partitions the search space like the hierarchy (Bandouch et al.; SPEC §6)
+        options["partitions"] = [
+            b.tolist() for b in tracking.layout.blocks(hierarchy or PAPER_HIERARCHY)
+        ]
+        if blocks is not None:
+            blocks = None  # PSAPF is hierarchical by itself
     if frames is None:
         idx = np.arange(len(seq))
     elif isinstance(frames, slice):
@@ -178,7 +190,9 @@ def track(
     if np.any(np.diff(idx) != 1):
         raise ValueError("frames must be consecutive: each frame starts from the previous estimate")
     # validate the optimizer and its options before the first frame
-    make_frame_optimizer(optimizer, tracking.layout.dim, budget, frame_rng(seed, 0), options, blocks)
+    make_frame_optimizer(
+        optimizer, tracking.layout.dim, budget, frame_rng(seed, 0), options, blocks
+    )
 
     n = idx.size
     out = {k: np.full(n, np.nan) for k in ("error", "fitness", "best", "wall")}
@@ -224,7 +238,7 @@ def track(
     return TrackResult(
         sequence=seq.name,
         optimizer=optimizer if blocks is None else f"h-{optimizer}",
-        options=dict(options or {}),
+        options={k: v for k, v in options.items() if k != "partitions"},
         layout=tracking.layout.name,
         budget=budget,
         seed=int(seed),
