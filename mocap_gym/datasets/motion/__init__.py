@@ -178,6 +178,7 @@ def load_motion(
         scale_mm_per_unit=res.scale,
         source_height_mm=res.source_height_mm,
         dropped_tpose=bool(drop_tpose),
+        floor_tilt_deg=res.floor_tilt_deg,
     )
     seq = MotionSequence(res.full_poses, _nice_fps(clip.fps), "51", str(p), meta)
     return _finish(seq, body, fps, layout)

@@ -206,7 +206,9 @@ def parse_asf(text: str, path: str = "<string>") -> AsfSkeleton:
         raise ValueError(f"{path}: bones not connected to the root in :hierarchy: {missing}")
     index = {n: i for i, n in enumerate(ordered)}
     out_bones = [root] + [
-        AsfBone(n, by_name[n]["direction"], by_name[n]["length"], by_name[n]["axis"], by_name[n]["dof"])
+        AsfBone(
+            n, by_name[n]["direction"], by_name[n]["length"], by_name[n]["axis"], by_name[n]["dof"]
+        )
         for n in ordered[1:]
     ]
     parents = np.array([-1] + [index[parent_of[n]] for n in ordered[1:]], dtype=np.int64)
@@ -253,7 +255,9 @@ def parse_amc(text: str, asf: AsfSkeleton, path: str = "<string>") -> dict[str, 
         if len(toks) == 1 and toks[0].isdigit():
             n = int(toks[0])
             if n != len(frames) + 1:
-                raise _err(path, ln, f"frame number {n} out of sequence (expected {len(frames) + 1})")
+                raise _err(
+                    path, ln, f"frame number {n} out of sequence (expected {len(frames) + 1})"
+                )
             frames.append({})
             continue
         if not frames:

@@ -338,7 +338,9 @@ def write_bvh(
         off = np.zeros(3) if j == 0 else offsets[j]
         out.append(f"{ind}\tOFFSET {_fmt(off)}")
         if j == 0:
-            out.append(f"{ind}\tCHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation")
+            out.append(
+                f"{ind}\tCHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation"
+            )
         else:
             out.append(f"{ind}\tCHANNELS 3 Zrotation Yrotation Xrotation")
         for c in children[j]:

@@ -24,7 +24,9 @@ Method
    by the leg-length ratio (our thigh + shin over the CMU's: it maps file units to our mm and
    keeps the feet's travel consistent with the legs, limiting foot skating); then the clip is
    centred horizontally (the cameras look at the origin) and lifted so the feet touch the floor:
-   the 5th percentile over frames of the lowest foot-hull point is put at z = 0.
+   the 5th percentile over frames of the lowest foot-hull point is put at z = 0. A capture floor
+   that is tilted in the file's axes (07_01's rises about 55 mm over its 3.5 m) is levelled
+   first, from the lower envelope of the foot heights along the path.
 
 Fingers, thumbs and toes are ignored (their channels glitch in some CMU files).
 """
@@ -86,8 +88,12 @@ JOINT_MAP: dict[str, JointSource] = {
 }
 
 #: 1-DOF joints: joint → (axis name in the joint frame, the child joint the fit points).
-_HINGES = {"LElbow": ("ry", "LWrist"), "RElbow": ("ry", "RWrist"),
-           "LKnee": ("rx", "LAnkle"), "RKnee": ("rx", "RAnkle")}
+_HINGES = {
+    "LElbow": ("ry", "LWrist"),
+    "RElbow": ("ry", "RWrist"),
+    "LKnee": ("rx", "LAnkle"),
+    "RKnee": ("rx", "RAnkle"),
+}
 _CHILD_HINGE = {"LShoulder": "LElbow", "RShoulder": "RElbow", "LHip": "LKnee", "RHip": "RKnee"}
 _TORSO = ("UpperSpine", "Neck", "LShoulder", "RShoulder")
 
@@ -99,7 +105,8 @@ class RetargetResult:
     ``poses`` (T, 51) mm/rad (in the requested layout, other DOF 0); ``full_poses`` (T, 51) the
     unreduced 51-DOF solution; ``targets`` (T, 16, 3, 3) the global part rotations aimed at;
     ``scale`` mm per file unit applied to translations; ``source_height_mm`` the CMU skeleton's
-    rest height (file units × ``unit_mm``); ``layout`` name.
+    rest height (file units × ``unit_mm``); ``layout`` name; ``floor_tilt_deg`` the capture
+    floor's tilt removed (:func:`_level_floor`).
     """
 
     poses: np.ndarray
@@ -108,6 +115,7 @@ class RetargetResult:
     scale: float
     source_height_mm: float
     layout: str
+    floor_tilt_deg: float = 0.0
 
 
 def _our_point(body, name: str) -> np.ndarray:
@@ -292,6 +300,7 @@ def retarget_clip(
     floor: bool = True,
     floor_percentile: float = 5.0,
     max_speed: float | None = 40.0,
+    level: bool = True,
 ) -> RetargetResult:
     """Retarget ``clip`` onto ``body`` (a :class:`~mocap_gym.body.mesh.BodyModel`).
 
@@ -320,6 +329,9 @@ def retarget_clip(
     root_rot = euler_to_local(body.skeleton.frames[:1], full_ang[:, :1])[:, 0]
     full[:, :3] = mid_cmu - root_rot @ mid_ours
     full[:, 3:] = full_ang.reshape(len(full), -1)
+    tilt_deg = 0.0
+    if level:
+        full, tilt_deg = _level_floor(body, full)
     shift = np.zeros(3)
     if center:
         xy = full[:, :2]
@@ -340,7 +352,45 @@ def retarget_clip(
         scale=float(scale),
         source_height_mm=float(src_h * clip.unit_mm),
         layout=lay.name,
+        floor_tilt_deg=tilt_deg,
     )
+
+
+def _level_floor(body, full: np.ndarray, min_extent: float = 800.0, max_deg: float = 5.0):
+    """Level a capture floor that is slightly tilted in the source's axes.
+
+    Fits the plane z = a·x + b·y + c to the lower envelope of the lowest foot point over the
+    root's horizontal position (iterated least squares on the frames whose residual is in the
+    lowest 30 %), and turns the whole motion so that plane becomes horizontal. Skipped when the
+    root covers less than ``min_extent`` mm (the slope is undetermined) or the tilt exceeds
+    ``max_deg`` (not a floor artefact). Returns the poses and the tilt removed (degrees).
+    """
+    xy = full[:, :2] - full[:, :2].mean(0)
+    _, _, vt = np.linalg.svd(xy, full_matrices=False)
+    proj = xy @ vt.T  # coordinates along the path's principal directions
+    axes = [k for k in range(2) if np.ptp(proj[:, k]) >= min_extent]  # slopes we can measure
+    if not axes:
+        return full, 0.0
+    low = lowest_foot_point(body, full)
+    a = np.column_stack([proj[:, axes], np.ones(len(xy))])
+    keep = np.ones(len(xy), dtype=bool)
+    for _ in range(4):
+        c, *_ = np.linalg.lstsq(a[keep], low[keep], rcond=None)
+        res = low - a @ c
+        keep = res <= np.percentile(res, 30)
+    slope_pc = np.zeros(2)
+    slope_pc[axes] = c[: len(axes)]
+    coef = vt.T @ slope_pc  # d low / d (x, y)
+    normal = _unit(np.array([-coef[0], -coef[1], 1.0]))
+    tilt = float(np.degrees(np.arccos(normal[2])))
+    if tilt > max_deg or tilt < 1e-3:
+        return full, 0.0
+    r = shortest_arc(normal, np.array([0.0, 0.0, 1.0]))
+    out = full.copy()
+    out[:, :3] = full[:, :3] @ r.T
+    root = r @ euler_to_local(body.skeleton.frames[:1], full[:, None, 3:6])[:, 0]
+    out[:, 3:6] = continuous_euler(relative_to_euler(body.skeleton.frames[:1], root[:, None])[:, 0])
+    return out, tilt
 
 
 def reduce_poses(full_poses: np.ndarray, body, layout: str) -> np.ndarray:
@@ -409,8 +459,8 @@ __all__ = [
     "axis_angle",
     "is_tpose",
     "lowest_foot_point",
-    "rest_alignment",
     "reduce_poses",
+    "rest_alignment",
     "retarget",
     "retarget_clip",
     "solve_angles",

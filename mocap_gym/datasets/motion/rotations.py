@@ -121,7 +121,7 @@ def despike_rotations(
     t, nj = rots.shape[:2]
     out = rots.copy()
     bad = np.zeros((t, nj), dtype=bool)
-    max_gap = max(1, int(round(max_gap_s * fps)))
+    max_gap = max(1, round(max_gap_s * fps))
     step = max_speed / fps
     for j in range(nj):
         last = 0
