@@ -37,8 +37,8 @@ def export_csv(path: str | Path, body: BodyModel, poses: np.ndarray, frames=None
 
 def export_bvh(path: str | Path, body: BodyModel, poses: np.ndarray, fps: float) -> Path:
     """Write the tracked joint angles as BVH (our 16-joint skeleton, ZYX channels, mm)."""
-    from mocap_gym.datasets.motion.bvh import write_skeleton_bvh
+    from mocap_gym.datasets.motion.bvh import write_bvh
 
     path = Path(path)
-    write_skeleton_bvh(path, body.skeleton, np.asarray(poses, dtype=np.float64), fps)
+    write_bvh(path, np.asarray(poses, dtype=np.float64), body.skeleton, fps)
     return path

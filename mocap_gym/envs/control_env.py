@@ -1,0 +1,357 @@
+"""``mocap_gym/Control-v0``: dynamic algorithm configuration of a zoo optimizer on mocap frames."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from mocap_gym.body.layouts import PAPER_HIERARCHY
+from mocap_gym.datasets.sequence import Sequence
+from mocap_gym.envs.frame_env import resolve_sequence
+from mocap_gym.envs.problem import Tracking
+from mocap_gym.tracking.tracker import frame_rng, make_frame_optimizer
+
+#: knob name → (attribute on the optimizer, low, high). Values are natural units.
+KNOBS: dict[str, dict[str, tuple[str, float, float]]] = {
+    # CMA-ES: the step size is multiplied by 2**a each generation, a in [-1, 1]
+    "cmaes": {"log2_sigma_factor": ("sigma", -1.0, 1.0)},
+    "apf": {"survival_rate": ("survival_rate", 0.05, 0.95)},
+    "psapf": {"survival_rate": ("survival_rate", 0.05, 0.95)},
+    "pso": {"inertia": ("inertia", 0.1, 2.0)},
+    "de": {"F": ("F", 0.05, 1.5), "CR": ("CR", 0.0, 1.0)},
+    "de-rand-1-bin": {"F": ("F", 0.05, 1.5), "CR": ("CR", 0.0, 1.0)},
+}
+SIGMA_RANGE = (1e-4, 1.0)
+
+FEATURES = (
+    "budget_left",  # fraction of the frame's budget left
+    "best_fitness",  # best fitness so far in the frame
+    "gen_min",  # min fitness of the last generation
+    "gen_mean",  # mean fitness of the last generation
+    "gen_std",  # std of the last generation's fitness
+    "improvement",  # best fitness improvement in the last generation (>= 0)
+    "stagnation",  # generations since the best improved, / 10, clipped to 1
+    "spread",  # the optimizer's state: sigma (CMA-ES) or the population's mean std, in box units
+    "step_progress",  # hierarchical: fraction of the hierarchy steps finished; else 0
+    "start_fitness",  # fitness of the start pose
+)
+
+
+def _inner(opt):
+    """The optimizer that holds the knobs: the running step's inner one for H-X."""
+    return getattr(opt, "inner", None) or opt
+
+
+def _spread(opt) -> float:
+    o = _inner(opt)
+    if hasattr(o, "sigma"):
+        return float(o.sigma)
+    for attr in ("particles", "population", "_x"):
+        pop = getattr(o, attr, None)
+        if pop is not None and not callable(pop):
+            pop = np.asarray(pop)
+            if pop.ndim == 2 and len(pop) > 1:
+                return float(np.mean(pop.std(axis=0) / o.halfwidth))
+    return 0.0
+
+
+class ControlEnv(gym.Env):
+    """
+    ## Description
+    Dynamic algorithm configuration on markerless motion capture. The optimizer of the zoo runs
+    inside the environment on one frame (or, with ``episode="sequence"``, on every frame of a
+    sequence in turn, each starting from the previous estimate); **one step is one generation**:
+    before it the agent sets the optimizer's control knobs, then the env asks a generation,
+    evaluates its silhouette fitness (paper eq. 4–5) and tells it. The fitness the optimizer sees
+    differs from the score (mm of marker error, reported in ``info`` at each frame's end only).
+
+    ## Action Space
+    ``Box(-1, 1, (k,), float64)``, one entry per knob, mapped linearly onto the knob's range
+    (−1 → low, +1 → high; values outside [−1, 1] are clipped, and ``info["clipped"]`` says so;
+    ``info["knobs"]`` gives the values applied, in natural units):
+
+    | optimizer | knobs (natural range) |
+    |---|---|
+    | cmaes | log2_sigma_factor ∈ [-1, 1]: σ ← σ·2^a, σ kept in [1e-4, 1] |
+    | apf, psapf | survival_rate ∈ [0.05, 0.95] (paper: 0.5) |
+    | pso | inertia ∈ [0.1, 2.0] (the schedule's ω) |
+    | de, de-rand-1-bin | F ∈ [0.05, 1.5], CR ∈ [0, 1] |
+
+    With ``hierarchical=True`` a last knob ``share`` ∈ [0, 1] sets, whenever a hierarchy step
+    is about to start, the share of the remaining budget it gets (the rest is split evenly over
+    the steps after it); before the other steps it is ignored.
+
+    ## Observation Space
+    ``Box(0, 1, (10,), float64)`` of the features in :data:`FEATURES`, in this order:
+    budget_left, best_fitness, gen_min, gen_mean, gen_std, improvement, stagnation, spread
+    (σ or population std in box units, clipped to 1), step_progress, start_fitness. Never NaN.
+
+    ## Rewards
+    ``reward="final"`` (default): 0 on every step and ``−best_fitness`` of the frame on the
+    step that spends its budget. ``reward="shaped"``: the best-fitness improvement at every
+    step (an episode's return is then ``f(start) − f(best)`` per frame). ``info`` names the term.
+
+    ## Starting State
+    ``reset(seed, options)``: ``sequence`` (name or index), ``frame`` (default: the next frame,
+    0 at first), ``start_pose`` (default as in Frame-v0: the previous estimate when frames follow,
+    else the initial pose / the previous ground-truth pose). The optimizer is seeded from
+    ``np_random``.
+
+    ## Episode End
+    ``episode="frame"``: truncated when the frame's budget is spent. ``episode="sequence"``:
+    truncated when the last frame's budget is spent. Never terminated. Stepping afterwards
+    raises.
+
+    ## Arguments
+    | parameter | type | default | meaning |
+    |---|---|---|---|
+    | sequences | str, Sequence or list | "builtin-small/S1_walking" | instances |
+    | optimizer | str | "cmaes" | a zoo name with knobs (see the table) |
+    | options | dict | {} | the optimizer's options |
+    | hierarchical | bool | False | run it as H-X on the paper's 6 steps |
+    | layout | str | "39" | DOF layout |
+    | budget | int | 500 | evaluations per frame |
+    | backend | str | "fast" | silhouette renderer |
+    | resolution | (int, int) or None | None | working (width, height) |
+    | episode | str | "frame" | "frame" or "sequence" |
+    | reward | str | "final" | "final" or "shaped" |
+    | model_subject | str | "sequence" | tracking body (see Frame-v0) |
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+
+    def __init__(
+        self,
+        sequences: str | Sequence | list = "builtin-small/S1_walking",
+        optimizer: str = "cmaes",
+        options: dict | None = None,
+        hierarchical: bool = False,
+        layout: str = "39",
+        budget: int = 500,
+        backend: str = "fast",
+        resolution: tuple[int, int] | None = None,
+        episode: str = "frame",
+        reward: str = "final",
+        model_subject: str = "sequence",
+    ) -> None:
+        if optimizer not in KNOBS:
+            raise ValueError(
+                f"optimizer must be one of {sorted(KNOBS)} (those with knobs), got {optimizer!r}"
+            )
+        if episode not in ("frame", "sequence"):
+            raise ValueError(f"episode must be 'frame' or 'sequence', got {episode!r}")
+        if reward not in ("final", "shaped"):
+            raise ValueError(f"reward must be 'final' or 'shaped', got {reward!r}")
+        seqs = sequences if isinstance(sequences, list | tuple) else [sequences]
+        if not seqs:
+            raise ValueError("sequences must name at least one sequence")
+        self._seq_specs = list(seqs)
+        self.optimizer = optimizer
+        self.options = dict(options or {})
+        self.hierarchical = bool(hierarchical)
+        self.budget = int(budget)
+        self.episode = episode
+        self.reward_mode = reward
+        self._tracking_args = dict(
+            layout=layout, backend=backend, resolution=resolution, model_subject=model_subject
+        )
+        self._trackings: dict[int, Tracking] = {}
+        self._seq_index = 0
+        tracking = self._tracking(0)
+        self.knobs = dict(KNOBS[optimizer])
+        low = [lo for _, lo, _ in self.knobs.values()]
+        high = [hi for _, _, hi in self.knobs.values()]
+        if self.hierarchical:
+            low.append(0.0)
+            high.append(1.0)
+        self.knob_names = (*self.knobs, *(("share",) if self.hierarchical else ()))
+        self._low, self._high = np.array(low), np.array(high)
+        self.action_space = spaces.Box(-1.0, 1.0, (len(low),), dtype=np.float64)
+        self.observation_space = spaces.Box(0.0, 1.0, (len(FEATURES),), np.float64)
+        self._blocks = tracking.layout.blocks(PAPER_HIERARCHY) if self.hierarchical else None
+        # validate the optimizer and options now
+        self._new_optimizer(frame_rng(0, 0))
+        self._done = True
+        self._last: tuple[int, int, np.ndarray] | None = None
+
+    def _tracking(self, i: int) -> Tracking:
+        if i not in self._trackings:
+            self._seq_specs[i] = resolve_sequence(self._seq_specs[i])
+            self._trackings[i] = Tracking(self._seq_specs[i], **self._tracking_args)
+        return self._trackings[i]
+
+    @property
+    def tracking(self) -> Tracking:
+        return self._tracking(self._seq_index)
+
+    def _new_optimizer(self, rng):
+        opts = dict(self.options)
+        if self.optimizer == "psapf" and "partitions" not in opts:
+            opts["partitions"] = [b.tolist() for b in self.tracking.layout.blocks(PAPER_HIERARCHY)]
+        return make_frame_optimizer(
+            self.optimizer, self.tracking.layout.dim, self.budget, rng, opts, self._blocks
+        )
+
+    def _start_frame(self, frame: int, start: np.ndarray) -> None:
+        self.problem = self.tracking.problem(frame, start, self.budget)
+        self.opt = self._new_optimizer(self.np_random.spawn(1)[0])
+        self._gen = np.array([self.problem.start_fitness])
+        self._improvement = 0.0
+        self._stagnation = 0
+
+    def _obs(self) -> np.ndarray:
+        p = self.problem
+        best = min(p.best_fitness, p.start_fitness)
+        steps = getattr(self.opt, "n_steps", 0)
+        feats = np.array(
+            [
+                p.remaining / p.budget,
+                best,
+                self._gen.min(),
+                self._gen.mean(),
+                self._gen.std(),
+                self._improvement,
+                min(self._stagnation / 10.0, 1.0),
+                min(_spread(self.opt), 1.0),
+                (self.opt.step / steps) if steps else 0.0,
+                p.start_fitness,
+            ]
+        )
+        return np.clip(np.nan_to_num(feats, nan=1.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"sequence", "frame", "start_pose"})
+        if unknown:
+            raise ValueError(
+                f"unknown reset options {unknown}; expected sequence, frame, start_pose"
+            )
+        if "sequence" in options:
+            key = options["sequence"]
+            names = [s.name if isinstance(s, Sequence) else s for s in self._seq_specs]
+            i = (
+                int(key)
+                if isinstance(key, int | np.integer)
+                else (names.index(key) if key in names else -1)
+            )
+            if not 0 <= i < len(self._seq_specs):
+                raise ValueError(f"unknown sequence {key!r}; this env has {names}")
+            if i != self._seq_index:
+                self._last = None
+            self._seq_index = i
+        seq = self.tracking.sequence
+        last = self._last
+        if "frame" in options:
+            frame = int(options["frame"])
+        elif (
+            self.episode == "frame"
+            and last
+            and last[0] == self._seq_index
+            and last[1] + 1 < len(seq)
+        ):
+            frame = last[1] + 1
+        else:
+            frame = 0
+        if not 0 <= frame < len(seq):
+            raise ValueError(f"frame {frame} out of range for {seq.name!r} ({len(seq)} frames)")
+        if options.get("start_pose") is not None:
+            start = np.asarray(options["start_pose"], dtype=np.float64)
+        elif last and last[0] == self._seq_index and last[1] == frame - 1:
+            start = last[2]
+        elif frame == 0:
+            start = seq.initial_pose
+        elif seq.poses is not None:
+            start = seq.poses[frame - 1]
+        else:
+            raise ValueError(f"no start pose for frame {frame}: pass options['start_pose']")
+        self._start_frame(frame, start)
+        self._done = False
+        self._errors: list[float] = []
+        return self._obs(), {
+            "frame": frame,
+            "sequence": seq.name,
+            "start_fitness": self.problem.start_fitness,
+        }
+
+    def knob_values(self, action: np.ndarray) -> np.ndarray:
+        """Normalised actions in [-1, 1] (clipped) → knob values in natural units."""
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
+        return self._low + (a + 1.0) * 0.5 * (self._high - self._low)
+
+    def _apply(self, action: np.ndarray) -> bool:
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != self.action_space.shape:
+            raise ValueError(
+                f"action must have shape {self.action_space.shape} ({self.knob_names}), got {a.shape}"
+            )
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a}")
+        clipped = bool(np.any(np.abs(a) > 1.0))
+        a = self.knob_values(a)
+        if self.hierarchical and self.opt.inner is None and self.opt.step < self.opt.n_steps - 1:
+            self.opt.set_share(float(a[-1]))
+        # the inner optimizer of a hierarchical step exists only once the step has started
+        if self.hierarchical and self.opt.inner is None:
+            self.opt._prepare()
+        target = _inner(self.opt)
+        for value, (name, (attr, _, _)) in zip(a, self.knobs.items(), strict=False):
+            if name == "log2_sigma_factor":
+                target.sigma = float(np.clip(target.sigma * 2.0**value, *SIGMA_RANGE))
+            else:
+                setattr(target, attr, float(value))
+        return clipped
+
+    def step(self, action):
+        if self._done:
+            raise RuntimeError("step() called on a finished episode: call reset() first")
+        clipped = self._apply(action)
+        p = self.problem
+        before = min(p.best_fitness, p.start_fitness)
+        x = self.opt.ask()
+        f = p.evaluate(x)
+        self.opt.tell(x, f)
+        after = min(p.best_fitness, p.start_fitness)
+        self._gen = np.where(np.isfinite(f), f, 1.0)
+        self._improvement = before - after
+        self._stagnation = 0 if after < before else self._stagnation + 1
+        info: dict[str, Any] = {
+            "frame": p.frame,
+            "sequence": self.tracking.sequence.name,
+            "evaluations": p.evaluations,
+            "best_fitness": after,
+            "clipped": clipped,
+            "knobs": dict(zip(self.knob_names, self.knob_values(action).tolist(), strict=True)),
+        }
+        reward = 0.0
+        frame_done = p.remaining == 0 or bool(self.opt.stop())
+        if self.reward_mode == "shaped":
+            reward = info["reward_improvement"] = float(self._improvement)
+        if frame_done:
+            x_est = np.clip(np.asarray(self.opt.recommend(), dtype=np.float64), -1, 1)
+            estimate = p.to_full(x_est[None])[0]
+            info["error_mm"] = p.error_mm(estimate)
+            info["frame_fitness"] = after
+            self._errors.append(info["error_mm"])
+            self._last = (self._seq_index, p.frame, estimate)
+            if self.reward_mode == "final":
+                reward = info["reward_final"] = -float(after)
+            seq = self.tracking.sequence
+            if self.episode == "sequence" and p.frame + 1 < len(seq):
+                self._start_frame(p.frame + 1, estimate)
+            else:
+                self._done = True
+                info["mean_error_mm"] = (
+                    float(np.nanmean(self._errors))
+                    if np.isfinite(self._errors).any()
+                    else float("nan")
+                )
+        elif self.reward_mode == "final":
+            info["reward_final"] = 0.0
+        return self._obs(), float(reward), False, self._done, info
