@@ -48,7 +48,7 @@ __all__ = [
 
 #: Linear RGB colours of the recorded subject's clothes and skin, by body region.
 SUBJECT_COLORS: dict[str, tuple[float, float, float]] = {
-    "shirt": (0.30, 0.36, 0.46),
+    "shirt": (0.24, 0.32, 0.52),
     "trousers": (0.13, 0.13, 0.16),
     "skin": (0.78, 0.57, 0.47),
     "shoes": (0.06, 0.05, 0.05),
@@ -186,7 +186,7 @@ def _wall_texture(rng: np.random.Generator, size: int = 512) -> np.ndarray:
     img = np.empty((size, size, 3), np.float32)
     img[:] = (0.72, 0.71, 0.66)
     lower = int(size * 0.55)
-    img[lower:] = np.array(SUBJECT_COLORS["shirt"]) * 1.15
+    img[lower:] = (0.36, 0.45, 0.47)  # blue-green grey, near the shirt
     img[int(size * 0.95) :] = np.array(SUBJECT_COLORS["trousers"]) * 1.2  # skirting board
     img[lower - 3 : lower + 3] = (0.5, 0.5, 0.5)
     for _ in range(3):  # posters in the upper half
@@ -524,6 +524,7 @@ class SceneRenderer:
             self._scene.add(_clutter_mesh(pyrender, item), name=item.name) for item in scene.clutter
         ]
         self._subject_node: Any = None
+        self._background: Background | None = None
         self._subject_material = pyrender.MetallicRoughnessMaterial(
             baseColorFactor=(1.0, 1.0, 1.0, 1.0), metallicFactor=0.0, roughnessFactor=0.75
         )
@@ -583,13 +584,15 @@ class SceneRenderer:
     def render_background(self) -> Background:
         """The empty scene as every camera sees it (see :class:`Background`).
 
-        Three passes per camera: colour with the main light's shadow map (clutter casts
+        Rendered on the first call and kept (the scene is static). Three passes per camera: colour with the main light's shadow map (clutter casts
         shadows), colour with the main light off (the floor as it looks inside a shadow), and a
         segmentation pass of the floor.
         """
         from mocap_gym.rendering.gl import render_lock
 
         self._check_open()
+        if self._background is not None:  # the scene is static: render it once
+            return self._background
         V = len(self._views)
         shape = (V, self.height, self.width)
         rgb = np.zeros((*shape, 3), np.uint8)
@@ -614,7 +617,10 @@ class SceneRenderer:
             seg[self._floor_node] = (255, 255, 255)
             for v, (view, color, _) in enumerate(self._render_views(seg=seg)):
                 floor[v] = self._mask(view, color)
-        return Background(rgb=rgb, shadowed=shadowed, depth=depth, floor=floor)
+        for a in (rgb, shadowed, depth, floor):
+            a.setflags(write=False)
+        self._background = Background(rgb=rgb, shadowed=shadowed, depth=depth, floor=floor)
+        return self._background
 
     def render_subject(
         self, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray | None = None
