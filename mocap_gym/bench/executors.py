@@ -28,7 +28,14 @@ import traceback
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
-__all__ = ["EXECUTORS", "DaskExecutor", "Executor", "ProcessExecutor", "SerialExecutor", "make_executor"]
+__all__ = [
+    "EXECUTORS",
+    "DaskExecutor",
+    "Executor",
+    "ProcessExecutor",
+    "SerialExecutor",
+    "make_executor",
+]
 
 log = logging.getLogger("mocap_gym.bench")
 
@@ -46,7 +53,9 @@ class Executor:
     name = "base"
     workers = 1
 
-    def map_unordered(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[tuple[Any, Any, str | None]]:
+    def map_unordered(
+        self, fn: Callable[[Any], Any], items: Iterable[Any]
+    ) -> Iterator[tuple[Any, Any, str | None]]:
         raise NotImplementedError
 
     def close(self) -> None:
@@ -78,7 +87,9 @@ class SerialExecutor(Executor):
 class ProcessExecutor(Executor):
     name = "process"
 
-    def __init__(self, workers: int | None = None, start_method: str = "spawn", window: int | None = None) -> None:
+    def __init__(
+        self, workers: int | None = None, start_method: str = "spawn", window: int | None = None
+    ) -> None:
         self.workers = int(workers or cpu_count())
         if self.workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
@@ -90,7 +101,9 @@ class ProcessExecutor(Executor):
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        return ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context(self.start_method))
+        return ProcessPoolExecutor(
+            self.workers, mp_context=multiprocessing.get_context(self.start_method)
+        )
 
     def map_unordered(self, fn, items):
         from concurrent.futures import FIRST_COMPLETED, wait
@@ -125,7 +138,12 @@ class ProcessExecutor(Executor):
                     if tries == 0:  # maybe not the culprit: try once more on a fresh pool
                         requeue.append((item, 1))
                     else:
-                        yield item, None, "worker process died running this item twice:\n" + traceback.format_exc()
+                        yield (
+                            item,
+                            None,
+                            "worker process died running this item twice:\n"
+                            + traceback.format_exc(),
+                        )
                 except Exception:
                     yield item, None, traceback.format_exc()
                 else:
@@ -172,9 +190,14 @@ class DaskExecutor(Executor):
         if scheduler:
             self.client = Client(scheduler)
             n = len(self.client.scheduler_info().get("workers", {}))
-            self.workers = max(1, sum(
-                w.get("nthreads", 1) for w in self.client.scheduler_info().get("workers", {}).values()
-            ) or n)
+            self.workers = max(
+                1,
+                sum(
+                    w.get("nthreads", 1)
+                    for w in self.client.scheduler_info().get("workers", {}).values()
+                )
+                or n,
+            )
         else:
             self.workers = int(workers or cpu_count())
             self._cluster = LocalCluster(

@@ -184,7 +184,9 @@ def _portable(factory: Callable[[], Any] | str, name: str) -> str:
     return f"reg:{name}"
 
 
-def _expand_sequence(entry: str, index: dict[str, list[str]]) -> tuple[list[tuple[str, str, str]], str | None]:
+def _expand_sequence(
+    entry: str, index: dict[str, list[str]]
+) -> tuple[list[tuple[str, str, str]], str | None]:
     """``entry`` → ([(ref, short name, source)], problem or None)."""
     if not isinstance(entry, str) or not entry:
         return [], f"a sequence entry is a non-empty string, got {entry!r}"
@@ -212,9 +214,7 @@ def _expand_sequence(entry: str, index: dict[str, list[str]]) -> tuple[list[tupl
         )
     known = [*index, *(f"{s}/{q}" for s, qs in index.items() for q in qs), *_SEQUENCES]
     close = difflib.get_close_matches(entry, known, n=5, cutoff=0.5)
-    hint = (
-        "" if index else " (the suites module mocap_gym.datasets.suites is not available)"
-    )
+    hint = "" if index else " (the suites module mocap_gym.datasets.suites is not available)"
     return [], (
         f"unknown sequence {entry!r}; close matches: {', '.join(close) or 'none'}. Use a suite "
         f"({', '.join(index) or 'none known'}), 'suite/sequence', a name given to "
@@ -429,14 +429,20 @@ class Grid:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], source: str = "grid") -> Grid:
         if not isinstance(data, Mapping):
-            raise GridError([f"expected a table of grid settings, got {type(data).__name__}"], source)
+            raise GridError(
+                [f"expected a table of grid settings, got {type(data).__name__}"], source
+            )
         if "grid" in data and isinstance(data["grid"], Mapping) and len(data) == 1:
             data = data["grid"]
         unknown = sorted(set(data) - _GRID_KEYS)
         if unknown:
             close = {k: difflib.get_close_matches(k, sorted(_GRID_KEYS), n=1) for k in unknown}
-            hints = ", ".join(f"{k!r}" + (f" (did you mean {c[0]!r}?)" if c else "") for k, c in close.items())
-            raise GridError([f"unknown grid setting(s) {hints}; known: {', '.join(sorted(_GRID_KEYS))}"], source)
+            hints = ", ".join(
+                f"{k!r}" + (f" (did you mean {c[0]!r}?)" if c else "") for k, c in close.items()
+            )
+            raise GridError(
+                [f"unknown grid setting(s) {hints}; known: {', '.join(sorted(_GRID_KEYS))}"], source
+            )
         if "algorithms" not in data:
             raise GridError(["the grid needs 'algorithms' (a list of optimizer names)"], source)
         try:
@@ -454,6 +460,8 @@ class Grid:
             raise ValueError(f"grid file {str(path)!r} does not exist")
         text = path.read_text(encoding="utf-8")
         suffix = path.suffix.lower()
+        if suffix not in (".toml", ".yaml", ".yml"):
+            raise ValueError(f"a grid file is .toml, .yaml or .yml, got {path.name!r}")
         try:
             if suffix == ".toml":
                 try:
@@ -461,15 +469,11 @@ class Grid:
                 except ImportError:  # Python 3.10
                     import tomli as tomllib  # type: ignore[no-redef]
                 data = tomllib.loads(text)
-            elif suffix in (".yaml", ".yml"):
+            else:
                 import yaml
 
                 data = yaml.safe_load(text)
-            else:
-                raise ValueError(f"a grid file is .toml, .yaml or .yml, got {path.name!r}")
-        except ValueError:
-            raise
-        except Exception as e:  # parse errors of either library
+        except Exception as e:  # the parse errors of either library
             raise ValueError(f"cannot parse grid file {str(path)!r}: {e}") from e
         return cls.from_dict(data, source=str(path))
 
@@ -586,7 +590,13 @@ class Grid:
 
     def size(self) -> dict[str, int]:
         n_seq = len(self.expanded_sequences())
-        n = len(self.algorithms) * len(self.layouts) * len(self.budgets) * n_seq * len(self.seed_indices())
+        n = (
+            len(self.algorithms)
+            * len(self.layouts)
+            * len(self.budgets)
+            * n_seq
+            * len(self.seed_indices())
+        )
         return {
             "algorithms": len(self.algorithms),
             "layouts": len(self.layouts),
@@ -680,7 +690,9 @@ class Grid:
             from mocap_gym.rendering import backends
 
             if self.backend not in backends():
-                p.append(f"unknown rendering backend {self.backend!r}; available: {list(backends())}")
+                p.append(
+                    f"unknown rendering backend {self.backend!r}; available: {list(backends())}"
+                )
         except ImportError as e:  # pragma: no cover - the package is part of mocap_gym
             p.append(f"cannot import the renderers: {e}")
         return p
@@ -715,9 +727,7 @@ class Grid:
             try:
                 known = optimizers.options_of(base)
             except ValueError:
-                close = difflib.get_close_matches(
-                    base, optimizers.names(), n=5, cutoff=0.5
-                )
+                close = difflib.get_close_matches(base, optimizers.names(), n=5, cutoff=0.5)
                 if algo.hierarchical:
                     close = [HIER_PREFIX + c for c in close]
                 else:
@@ -741,24 +751,36 @@ class Grid:
             seen: set[str] = set()
             for layout in layouts:
                 for budget in budgets:
-                    msg = self._try_build(optimizers, apportion, PAPER_HIERARCHY, algo, layout, budget)
+                    msg = self._try_build(
+                        optimizers, apportion, PAPER_HIERARCHY, algo, layout, budget
+                    )
                     if msg and msg not in seen:
                         seen.add(msg)
                         problems.append(msg)
         return problems
 
     @staticmethod
-    def _try_build(optimizers, apportion, hierarchy, algo: Algorithm, layout, budget: int) -> str | None:
+    def _try_build(
+        optimizers, apportion, hierarchy, algo: Algorithm, layout, budget: int
+    ) -> str | None:
         dim = layout.dim
         opts = dict(algo.options)
         where = f"{algo.name!r} with options {algo.options_json} on the {layout.name}-DOF layout at budget {budget}"
         try:
             if not algo.hierarchical:
-                optimizers.make(algo.optimizer, dim=dim, budget=budget, rng=0, x0=np.zeros(dim), **opts)
+                optimizers.make(
+                    algo.optimizer, dim=dim, budget=budget, rng=0, x0=np.zeros(dim), **opts
+                )
                 return None
             blocks = layout.blocks(hierarchy)
             optimizers.make(
-                algo.optimizer, dim=dim, budget=budget, rng=0, x0=np.zeros(dim), hierarchy=blocks, **opts
+                algo.optimizer,
+                dim=dim,
+                budget=budget,
+                rng=0,
+                x0=np.zeros(dim),
+                hierarchy=blocks,
+                **opts,
             )
             for block, share in zip(blocks, apportion(budget, [1.0] * len(blocks)), strict=True):
                 if share < 1:

@@ -77,11 +77,18 @@ __all__ = [
 log = logging.getLogger("mocap_gym.bench")
 
 #: Columns of a results table, in order.
-COLUMNS: tuple[str, ...] = (*REQUIRED_COLUMNS, "traceback", "best_fitness", "rng_seed", "sequence_ref")
+COLUMNS: tuple[str, ...] = (
+    *REQUIRED_COLUMNS,
+    "traceback",
+    "best_fitness",
+    "rng_seed",
+    "sequence_ref",
+)
 GRID_JSON = "grid.json"
 RUNS = "runs"
 LOG = "bench.log"
 _FORMAT_NAME = "mocap_gym.bench results"
+_PER_RUN = {"per_run": True}  # marks per-run log lines (the console shows only failures)
 
 
 # --------------------------------------------------------------------------------------------
@@ -224,7 +231,9 @@ def _atomic_write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def check_results_dir(out: str | os.PathLike[str], grid: Grid | None = None, resume: bool = False) -> dict[str, Any] | None:
+def check_results_dir(
+    out: str | os.PathLike[str], grid: Grid | None = None, resume: bool = False
+) -> dict[str, Any] | None:
     """Refuse a folder this grid cannot write into; return its grid.json (None if new).
 
     Raises ValueError: ``out`` is a file; is not empty and holds no ``grid.json``; was written
@@ -411,23 +420,27 @@ def run_grid(
         _write_grid_json(out, grid)
         done = finished_runs(out)
         todo = [
-            r for r in runs
-            if r.run_id not in done or (retry_failed and done[r.run_id] == "failed")
+            r for r in runs if r.run_id not in done or (retry_failed and done[r.run_id] == "failed")
         ]
         skipped = len(runs) - len(todo)
         size = grid.size()
         log.info(
             "grid %r: %d runs (%s); %d already in %s, %d to run",
-            grid.name, len(runs),
+            grid.name,
+            len(runs),
             " x ".join(f"{v} {k}" for k, v in size.items() if k != "runs"),
-            skipped, out, len(todo),
+            skipped,
+            out,
+            len(todo),
         )
         if not todo:
             summary = RunSummary(out, len(runs), skipped, 0, 0, 0.0, "none")
             log.info(summary.message())
             return summary
-        ex = executor if isinstance(executor, Executor) else make_executor(
-            executor, workers, scheduler, **(executor_options or {})
+        ex = (
+            executor
+            if isinstance(executor, Executor)
+            else make_executor(executor, workers, scheduler, **(executor_options or {}))
         )
         completed = failed = 0
         bar = None
@@ -447,14 +460,21 @@ def run_grid(
                 if (df["status"] == "failed").any():
                     failed += 1
                     tb = str(df["traceback"].iloc[0]).strip()
-                    log.error("run %s (%s) FAILED:\n%s", spec.run_id, spec.label(), tb)
+                    log.error(
+                        "run %s (%s) FAILED:\n%s", spec.run_id, spec.label(), tb, extra=_PER_RUN
+                    )
                 else:
                     completed += 1
                     err_mm = df["error_mm"].to_numpy()
                     mean = float(np.nanmean(err_mm)) if np.isfinite(err_mm).any() else float("nan")
                     log.info(
                         "run %s (%s): %d frames, mean error %.1f mm, %.2f s",
-                        spec.run_id, spec.label(), len(df), mean, float(df["wall_s"].sum()),
+                        spec.run_id,
+                        spec.label(),
+                        len(df),
+                        mean,
+                        float(df["wall_s"].sum()),
+                        extra=_PER_RUN,
                     )
                 if bar is not None:
                     bar.set_postfix(ok=completed, failed=failed, refresh=False)
@@ -477,4 +497,3 @@ def grid_from_dir(out: str | os.PathLike[str]) -> Grid:
     if meta is None:  # pragma: no cover - check_results_dir raised already
         raise ValueError(f"{out} holds no {GRID_JSON}")
     return Grid.from_dict(meta["grid"], source=f"{out}/{GRID_JSON}")
-

@@ -1,0 +1,382 @@
+"""The ``run``, ``report`` and ``list`` subcommands of ``python -m mocap_gym.bench``.
+
+Usage::
+
+    python -m mocap_gym.bench                                # the default job, see below
+    python -m mocap_gym.bench run --preset quick --out DIR   # a shipped preset
+    python -m mocap_gym.bench run --config grid.toml --out DIR [--executor process|serial|dask]
+                                  [--workers N] [--scheduler tcp://HOST:PORT] [--retry-failed]
+    python -m mocap_gym.bench run --resume --out DIR         # continue the grid stored in DIR
+    python -m mocap_gym.bench report DIR                     # DIR/report/report.md + figures
+    python -m mocap_gym.bench list [presets|optimizers|sequences]
+
+**Default job** (no subcommand): the ``quick`` comparison of the zoo on the built-in suite into
+``./mocap_gym_results`` (resumed if it is there), then its report, i.e. ``run --preset quick
+--out ./mocap_gym_results`` followed by ``report ./mocap_gym_results``.
+
+Resume is the default: running into a folder that holds results of the same grid context skips
+the finished runs (see :mod:`mocap_gym.bench.runner`); ``--resume`` additionally requires the
+folder to exist, and without ``--preset``/``--config`` continues the grid stored there.
+
+Exit status of ``run``: 0 when every run of the grid is finished and ok, 3 when some runs
+failed (they are recorded with their tracebacks; ``--retry-failed`` runs them again), 2 for
+bad input (an invalid grid or results folder; nothing was run).
+
+Each ``register_*`` function adds one subparser with its ``func`` (called with the parsed
+namespace, returning the exit status); :mod:`mocap_gym.bench.__main__` registers them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "DEFAULT_OUT",
+    "default_job",
+    "main",
+    "register_list",
+    "register_report",
+    "register_run",
+]
+
+DEFAULT_OUT = Path("mocap_gym_results")
+log = logging.getLogger("mocap_gym.bench")
+
+
+class _TqdmHandler(logging.Handler):
+    """Console logging that does not break tqdm's bars; per-run lines stay in the log file."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if getattr(record, "per_run", False) and record.levelno < logging.WARNING:
+            return
+        try:
+            from tqdm.auto import tqdm
+
+            msg = self.format(record)
+            if record.levelno >= logging.ERROR and "\n" in msg:
+                msg = msg.splitlines()[0] + " ... " + msg.strip().splitlines()[-1]
+            tqdm.write(msg, file=sys.stderr)
+        except Exception:
+            self.handleError(record)
+
+
+def _console_logging() -> None:
+    if not any(isinstance(h, _TqdmHandler) for h in log.handlers):
+        h = _TqdmHandler(logging.INFO)
+        h.setFormatter(logging.Formatter("%(message)s"))
+        log.addHandler(h)
+    log.setLevel(logging.INFO)
+
+
+def _error(msg: str) -> int:
+    print(f"error: {msg}", file=sys.stderr)
+    return 2
+
+
+# --------------------------------------------------------------------------------------------
+# run
+# --------------------------------------------------------------------------------------------
+def register_run(subparsers: Any) -> argparse.ArgumentParser:
+    from mocap_gym.bench.executors import EXECUTORS
+
+    p = subparsers.add_parser(
+        "run",
+        help="run a grid (a preset or a TOML/YAML file) into a results folder",
+        description=(
+            "Run every run of a grid not yet in --out. Results go to OUT/runs/<run_id>.parquet "
+            "(atomically, run by run), the log to OUT/bench.log. Resume is the default: finished "
+            "runs are skipped, so re-running an interrupted command continues it and re-running "
+            "a finished grid does nothing."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--preset", help="a shipped grid (see `list presets`): paper, quick, smoke")
+    src.add_argument("--config", type=Path, help="a grid file (.toml, .yaml)")
+    p.add_argument("--out", type=Path, required=True, help="results folder")
+    p.add_argument("--executor", choices=EXECUTORS, default="process", help="where runs execute")
+    p.add_argument(
+        "--workers", type=int, default=None, help="processes / dask workers (default: all cores)"
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="address of a dask scheduler, tcp://HOST:PORT (implies --executor dask)",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="require OUT to hold a grid already; without --preset/--config, continue the grid stored in OUT",
+    )
+    p.add_argument("--retry-failed", action="store_true", help="run failed runs again")
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="validate, print the grid's size and what is left, run nothing",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--report", action="store_true", help="write the report when the grid is done")
+    p.set_defaults(func=cmd_run)
+    return p
+
+
+def _load_grid(args: argparse.Namespace):
+    from mocap_gym.bench.grid import Grid
+    from mocap_gym.bench.runner import grid_from_dir
+
+    if args.preset:
+        return Grid.preset(args.preset)
+    if args.config:
+        return Grid.load(args.config)
+    if args.resume:
+        return grid_from_dir(args.out)
+    raise ValueError("say which grid to run: --preset NAME, --config FILE, or --resume --out DIR")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from mocap_gym.bench.grid import GridError
+    from mocap_gym.bench.runner import check_results_dir, finished_runs, run_grid
+
+    _console_logging()
+    try:
+        grid = _load_grid(args)
+        if args.resume:
+            check_results_dir(args.out, None, resume=True)
+        if args.dry_run:
+            grid.validate()
+            check_results_dir(args.out, grid)
+            runs = grid.runs()
+            done = finished_runs(args.out) if args.out.is_dir() else {}
+            left = [
+                r
+                for r in runs
+                if r.run_id not in done or (args.retry_failed and done[r.run_id] == "failed")
+            ]
+            size = grid.size()
+            print(
+                f"grid {grid.name!r}: "
+                + " x ".join(f"{v} {k}" for k, v in size.items() if k != "runs")
+            )
+            print(
+                f"{len(runs)} runs; {len(runs) - len(left)} already in {args.out}; {len(left)} to run"
+            )
+            return 0
+        summary = run_grid(
+            grid,
+            args.out,
+            executor=args.executor,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            retry_failed=args.retry_failed,
+            progress=not args.no_progress,
+        )
+    except GridError as e:
+        return _error(str(e))
+    except ValueError as e:
+        return _error(str(e))
+    print(summary.message())
+    status = 3 if _n_failed(args.out) else 0
+    if status:
+        print(
+            f"{_n_failed(args.out)} run(s) of {args.out} failed; tracebacks in "
+            f"{args.out / 'bench.log'} (and the report); --retry-failed runs them again",
+            file=sys.stderr,
+        )
+    if args.report:
+        cmd_report(argparse.Namespace(dir=args.out, report_dir=None, alpha=0.05, title=None))
+    return status
+
+
+def _n_failed(out: Path) -> int:
+    from mocap_gym.bench.runner import finished_runs
+
+    return sum(s == "failed" for s in finished_runs(out).values())
+
+
+# --------------------------------------------------------------------------------------------
+# report
+# --------------------------------------------------------------------------------------------
+def register_report(subparsers: Any) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "report",
+        help="write the statistics and figures of a results folder",
+        description=(
+            "Load DIR's results and write DIR/report/report.md (Markdown), figures/*.png and "
+            "tables/*.csv: mean and median errors, Friedman with Iman-Davenport, Holm post-hoc, "
+            "Wilcoxon signed-rank tests for the paper's pairs, box plots, error along the "
+            "sequence, error against budget and wall time. Prints the key tables."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("dir", type=Path, help="results folder written by `run`")
+    p.add_argument(
+        "--report-dir", type=Path, default=None, help="where to write (default DIR/report)"
+    )
+    p.add_argument("--alpha", type=float, default=0.05, help="significance level")
+    p.add_argument("--title", default=None, help="title of the report")
+    p.set_defaults(func=cmd_report)
+    return p
+
+
+_PRINTED_SECTIONS = ("## Data", "## Findings", "## Friedman", "## Wilcoxon", "## Failed runs")
+
+
+def _key_sections(md: str, max_lines: int = 40) -> str:
+    """The report's sections worth printing (long tables truncated)."""
+    out, keep, n = [], False, 0
+    for line in md.splitlines():
+        if line.startswith("## "):
+            keep, n = line.startswith(_PRINTED_SECTIONS), 0
+        if keep:
+            n += 1
+            if n <= max_lines:
+                out.append(line)
+            elif n == max_lines + 1:
+                out.append("... (see the report for the rest)")
+    return "\n".join(out)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from mocap_gym.bench import stats
+    from mocap_gym.bench.report import markdown_table, write_report
+    from mocap_gym.bench.runner import load_results, read_grid_json
+
+    try:
+        df = load_results(args.dir)
+    except ValueError as e:
+        return _error(str(e))
+    if df.empty:
+        return _error(f"{args.dir} holds no finished runs yet")
+    meta = read_grid_json(args.dir) or {}
+    name = meta.get("grid", {}).get("name", "")
+    title = args.title or (f"mocap_gym benchmark: grid {name!r}" if name else "mocap_gym benchmark")
+    path = write_report(
+        df, args.report_dir or Path(args.dir) / "report", title=title, alpha=args.alpha
+    )
+    runs = stats.run_summary(df)
+    if not runs.empty:
+        pivot = (
+            runs.groupby(["treatment", "layout", "budget"])["error_mm"]
+            .agg(["mean", "median", "count"])
+            .reset_index()
+            .rename(
+                columns={
+                    "mean": "mean_run_error_mm",
+                    "median": "median_run_error_mm",
+                    "count": "runs",
+                }
+            )
+        )
+        pivot["order"] = pivot["treatment"].map(
+            {t: i for i, t in enumerate(stats.order_algorithms(pivot["treatment"]))}
+        )
+        pivot = pivot.sort_values(["layout", "budget", "order"]).drop(columns="order")
+        print("## Mean run error per algorithm × layout × budget (over sequences and seeds)\n")
+        print(markdown_table(pd.DataFrame(pivot)))
+        print()
+    print(_key_sections(path.read_text(encoding="utf-8")))
+    print(f"\nreport: {path}")
+    return 0
+
+
+# --------------------------------------------------------------------------------------------
+# list
+# --------------------------------------------------------------------------------------------
+def register_list(subparsers: Any) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "list",
+        help="show presets, optimizers and sequences",
+        description="Show the shipped presets (with their sizes), the optimizers of the registry "
+        "(with their options) and the sequences of the suites.",
+    )
+    p.add_argument(
+        "what", nargs="?", choices=("presets", "optimizers", "sequences"), help="only this part"
+    )
+    p.set_defaults(func=cmd_list)
+    return p
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from mocap_gym.bench.grid import Grid, GridError, preset_names, registered_sequences
+
+    what = args.what
+    if what in (None, "presets"):
+        print("presets (run --preset NAME):")
+        for name in preset_names():
+            g = Grid.preset(name)
+            try:
+                n = f"{g.size()['runs']} runs"
+            except GridError:
+                n = "? runs (its sequences are not available)"
+            print(f"  {name:8s} {n:>12s}  {g.description}")
+    if what in (None, "optimizers"):
+        import optimizers
+
+        print(
+            "optimizers (algorithms; prefix h- for the hierarchical variant, ng:<Name> for nevergrad's):"
+        )
+        for name in optimizers.names():
+            opts = optimizers.options_of(name)
+            print(
+                f"  {name:14s} options: {', '.join(opts) if opts else ('any' if opts is None else 'none')}"
+            )
+    if what in (None, "sequences"):
+        from mocap_gym.bench import grid as grid_mod
+
+        index = grid_mod._suite_index()
+        print("sequences (a suite, suite/sequence, or package.module:function):")
+        if not index:
+            print("  (no suites: mocap_gym.datasets.suites is not available)")
+        for suite, names in index.items():
+            print(f"  {suite}: {', '.join(names)}")
+        for name in registered_sequences():
+            print(f"  {name} (registered)")
+    return 0
+
+
+# --------------------------------------------------------------------------------------------
+# default job and a standalone entry point
+# --------------------------------------------------------------------------------------------
+def default_job(out: Path = DEFAULT_OUT) -> int:
+    """``run --preset quick --out ./mocap_gym_results`` then ``report`` it."""
+    print(
+        f"mocap_gym.bench: the quick comparison of the zoo on the built-in suite into {out} "
+        "(python -m mocap_gym.bench --help for the other commands)",
+        file=sys.stderr,
+    )
+    parser = argparse.ArgumentParser(prog="python -m mocap_gym.bench")
+    sub = parser.add_subparsers(dest="command")
+    register_run(sub)
+    status = cmd_run(parser.parse_args(["run", "--preset", "quick", "--out", str(out)]))
+    if status == 2:
+        return status
+    rep = cmd_report(argparse.Namespace(dir=out, report_dir=None, alpha=0.05, title=None))
+    return status or rep
+
+
+def main(argv: list[str] | None = None) -> int:
+    """A standalone parser with the three subcommands (the package's __main__ adds more)."""
+    parser = argparse.ArgumentParser(
+        prog="python -m mocap_gym.bench",
+        description="Benchmark grids of the optimizer zoo on tracking (SPEC §7). "
+        "Without a subcommand: the quick preset into ./mocap_gym_results, then its report.",
+    )
+    sub = parser.add_subparsers(dest="command")
+    register_run(sub)
+    register_report(sub)
+    register_list(sub)
+    args = parser.parse_args(argv)
+    if args.command is None:
+        return default_job()
+    return int(args.func(args))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,246 @@
+"""Tests of mocap_gym.bench.grid: grids as data, validation before any run, run identity."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mocap_gym.bench.grid import (
+    Grid,
+    GridError,
+    load_sequence,
+    preset_names,
+    register_sequence,
+    unregister_sequence,
+)
+
+
+def _dummy_sequence():  # never loaded by these tests: validation does not load sequences
+    raise RuntimeError("not meant to be loaded")
+
+
+@pytest.fixture
+def dummy():
+    register_sequence("dummy", _dummy_sequence)
+    register_sequence("dummy2", _dummy_sequence)
+    yield "dummy"
+    unregister_sequence("dummy")
+    unregister_sequence("dummy2")
+
+
+def _grid(**kw) -> Grid:
+    base = {
+        "algorithms": ["apf", "cmaes", "h-cmaes"],
+        "layouts": ["39"],
+        "budgets": [60],
+        "sequences": ["dummy"],
+        "seeds": 2,
+        "seed": 3,
+        "frames": 2,
+    }
+    base.update(kw)
+    return Grid(**base)
+
+
+# ---------------------------------------------------------------------------------- presets
+def test_presets_ship_and_paper_is_the_spec_grid() -> None:
+    assert {"paper", "quick", "smoke"} <= set(preset_names())
+    paper = Grid.preset("paper")
+    assert [a.name for a in paper.algorithms] == [
+        "apf",
+        "psapf",
+        "cmaes",
+        "h-cmaes",
+        "de",
+        "h-de",
+        "pso",
+        "h-pso",
+    ]
+    assert paper.layouts == ["28", "39"]
+    assert paper.budgets == [500, 1500, 3000]
+    assert paper.sequences == ["builtin-full"]
+    assert paper.seed_indices() == list(range(30))
+    assert paper.frames is None  # every frame
+    smoke = Grid.preset("smoke")
+    assert len(smoke.algorithms) == 2 and len(smoke.seed_indices()) == 2
+    assert smoke.frame_range() == (0, 2)
+
+
+def test_unknown_preset_lists_presets() -> None:
+    with pytest.raises(ValueError, match=r"unknown preset 'quik'.*quick"):
+        Grid.preset("quik")
+
+
+# ---------------------------------------------------------------------------------- files
+def test_toml_yaml_and_dict_give_the_same_grid(tmp_path: Path, dummy: str) -> None:
+    toml = tmp_path / "g.toml"
+    toml.write_text(
+        'name = "g"\nalgorithms = ["apf", {name = "de", options = {CR = 0.5}}]\n'
+        'layouts = ["39"]\nbudgets = [60, 120]\nsequences = ["dummy"]\nseeds = [0, 4]\n'
+        "seed = 9\nframes = [1, 3]\nresolution = [64, 48]\n",
+        encoding="utf-8",
+    )
+    yaml = tmp_path / "g.yaml"
+    yaml.write_text(
+        "name: g\nalgorithms:\n  - apf\n  - {name: de, options: {CR: 0.5}}\nlayouts: ['39']\n"
+        "budgets: [60, 120]\nsequences: [dummy]\nseeds: [0, 4]\nseed: 9\nframes: [1, 3]\n"
+        "resolution: [64, 48]\n",
+        encoding="utf-8",
+    )
+    a, b = Grid.load(toml), Grid.load(yaml)
+    assert a.to_dict() == b.to_dict()
+    assert Grid.from_dict(a.to_dict()).to_dict() == a.to_dict()
+    assert [r.run_id for r in a.runs()] == [r.run_id for r in b.runs()]
+    assert a.frame_range() == (1, 3) and a.resolution == (64, 48)
+    assert a.validate() is a
+    # JSON round trip (what grid.json stores)
+    assert Grid.from_dict(json.loads(json.dumps(a.to_dict()))).runs() == a.runs()
+
+
+def test_bad_files(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="does not exist"):
+        Grid.load(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("algorithms = [", encoding="utf-8")
+    with pytest.raises(ValueError, match="cannot parse"):
+        Grid.load(bad)
+    other = tmp_path / "g.ini"
+    other.write_text("x", encoding="utf-8")
+    with pytest.raises(ValueError, match=r"\.toml, \.yaml"):
+        Grid.load(other)
+    typo = tmp_path / "typo.toml"
+    typo.write_text('algorithms = ["apf"]\nbudget = [500]\n', encoding="utf-8")
+    with pytest.raises(GridError, match="'budget' \\(did you mean 'budgets'\\?\\)"):
+        Grid.load(typo)
+    with pytest.raises(GridError, match="needs 'algorithms'"):
+        Grid.from_dict({"layouts": ["39"]})
+
+
+# ---------------------------------------------------------------------------------- validation
+def test_unknown_algorithm_lists_close_matches(dummy: str) -> None:
+    with pytest.raises(GridError) as e:
+        _grid(algorithms=["cmaess", "h-psoo"]).validate()
+    msg = str(e.value)
+    assert "unknown algorithm 'cmaess'; close matches: cmaes" in msg
+    assert "unknown algorithm 'h-psoo'; close matches: h-pso" in msg
+    assert len(e.value.problems) == 2
+
+
+def test_unknown_option_names_the_accepted_ones(dummy: str) -> None:
+    with pytest.raises(
+        GridError, match=r"'de' does not take option\(s\) \['bogus'\]; it accepts: CR"
+    ):
+        _grid(algorithms=[{"name": "de", "options": {"bogus": 1}}]).validate()
+
+
+def test_bad_option_value_is_caught_by_building_the_optimizer(dummy: str) -> None:
+    with pytest.raises(GridError, match=r"'apf' with options .*cannot be built"):
+        _grid(algorithms=[{"name": "apf", "options": {"survival_rate": 2.0}}]).validate()
+
+
+def test_budget_below_an_optimizers_minimum(dummy: str) -> None:
+    # APF needs one particle per layer (L = 10): budget 5 cannot work
+    with pytest.raises(GridError, match="APF needs budget >= 10") as e:
+        _grid(algorithms=["apf", "cmaes"], budgets=[5, 60]).validate()
+    assert all("budget 5" in p for p in e.value.problems)
+    # the hierarchical APF splits the budget over 6 steps: 30 → 5 per step < 10
+    with pytest.raises(GridError, match=r"'h-apf'.*budget 30.*APF needs budget >= 10"):
+        _grid(algorithms=["h-apf"], budgets=[30]).validate()
+    _grid(algorithms=["h-apf"], budgets=[60]).validate()
+
+
+def test_unknown_sequence_and_other_problems_reported_together(dummy: str) -> None:
+    g = _grid(
+        sequences=["dumy", "nosuite/S1_walking"],
+        layouts=["39", "40"],
+        seeds=0,
+        frames=0,
+        budgets=[0],
+        backend="nope",
+    )
+    with pytest.raises(GridError) as e:
+        g.validate()
+    msg = str(e.value)
+    assert "unknown sequence 'dumy'; close matches: dummy" in msg
+    assert "unknown sequence 'nosuite/S1_walking'" in msg
+    assert "unknown DOF layout '40'" in msg
+    assert "seeds (a count) must be >= 1" in msg
+    assert "frames (first N) must be >= 1" in msg
+    assert "a budget is an int >= 1" in msg
+    assert "unknown rendering backend 'nope'" in msg
+
+
+def test_bad_seed_lists_and_frames(dummy: str) -> None:
+    for seeds in ([], [0, 0], [-1], [1.5]):
+        with pytest.raises(GridError, match="seed"):
+            _grid(seeds=seeds).validate()
+    with pytest.raises(GridError, match="0 <= start < stop"):
+        _grid(frames=[3, 2]).validate()
+    with pytest.raises(GridError, match="listed twice"):
+        _grid(algorithms=["apf", "apf"]).validate()
+    with pytest.raises(GridError, match="an algorithm is a name or a table"):
+        _grid(algorithms=[{"name": "apf", "opts": {}}])
+
+
+def test_module_function_sequences(dummy: str) -> None:
+    g = _grid(sequences=["test_bench_grid:_dummy_sequence"])
+    g.validate()
+    (run, *_) = g.runs()
+    assert run.sequence == "_dummy_sequence" and run.source == "py:test_bench_grid:_dummy_sequence"
+    with pytest.raises(GridError, match="cannot import"):
+        _grid(sequences=["no_such_module_xyz:f"]).validate()
+
+
+def test_register_sequence_refuses_a_clash_and_lambdas_stay_local(dummy: str) -> None:
+    with pytest.raises(ValueError, match="already registered"):
+        register_sequence("dummy", lambda: None)
+    register_sequence("dummy", _dummy_sequence)  # the same factory again is fine
+    register_sequence("local", lambda: "a sequence")
+    try:
+        (run, *_) = _grid(sequences=["local"]).runs()
+        assert run.source == "reg:local"  # only in this process (serial executor)
+        assert load_sequence(run.source) == "a sequence"
+    finally:
+        unregister_sequence("local")
+    with pytest.raises(ValueError, match="not importable"):
+        load_sequence("reg:local")
+
+
+# ---------------------------------------------------------------------------------- identity
+def test_run_ids_and_seeds_are_stable(dummy: str) -> None:
+    runs = _grid().runs()
+    assert len(runs) == 3 * 2
+    # golden values: a change here changes every stored result's identity (bump FORMAT_VERSION)
+    first = runs[0]
+    assert (first.algorithm, first.seed, first.sequence) == ("apf", 0, "dummy")
+    assert first.run_id == GOLDEN_RUN_ID
+    assert first.rng_seed == GOLDEN_RNG_SEED
+    assert len({r.run_id for r in runs}) == len(runs)
+    assert len({r.rng_seed for r in runs}) == len(runs)
+    assert all(0 <= r.rng_seed < 2**63 for r in runs)
+    # the same run in another grid (other algorithms, other seed list) has the same identity
+    other = _grid(algorithms=["pso", "apf"], seeds=[1, 0]).runs()
+    by_key = {(r.algorithm, r.seed): r for r in other}
+    assert by_key[("apf", 0)] == first
+    # the seed column is the seed index, shared by all algorithms of a problem
+    assert {r.seed for r in runs} == {0, 1}
+    # the context is part of the identity
+    assert _grid(seed=4).runs()[0].run_id != first.run_id
+    assert _grid(frames=3).runs()[0].run_id != first.run_id
+    assert _grid(seed=4).runs()[0].rng_seed != first.rng_seed
+    # options are canonical: key order does not matter
+    a = _grid(algorithms=[{"name": "de", "options": {"CR": 0.5, "F": 0.4}}]).runs()[0]
+    b = _grid(algorithms=[{"name": "de", "options": {"F": 0.4, "CR": 0.5}}]).runs()[0]
+    assert a.run_id == b.run_id and a.options == '{"CR":0.5,"F":0.4}'
+
+
+GOLDEN_RUN_ID = "d413ea28f1daffd2"
+GOLDEN_RNG_SEED = 2701998882085890929
+
+
+def test_hierarchical_prefix() -> None:
+    g = Grid(algorithms=["h-de", "de"], sequences=["x"])
+    h, d = g.algorithms
+    assert h.hierarchical and h.optimizer == "de" and not d.hierarchical

@@ -1,0 +1,325 @@
+"""Tests of mocap_gym.bench.runner / executors / cli on a tiny in-memory sequence.
+
+The sequence is built here (a 3-frame, 64x48, 4-camera :class:`ArraySequence` whose masks the
+fast renderer draws from a walking-ish root motion), registered under the name ``tiny`` through
+:func:`mocap_gym.bench.grid.register_sequence`; worker processes find the factory by
+``test_bench_runner:tiny_sequence`` (spawned children inherit ``sys.path``).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mocap_gym.bench import cli
+from mocap_gym.bench import runner as rn
+from mocap_gym.bench import stats as st
+from mocap_gym.bench.executors import ProcessExecutor
+from mocap_gym.bench.grid import Grid, register_sequence, unregister_sequence
+
+
+@functools.lru_cache(maxsize=1)
+def tiny_sequence():
+    from mocap_gym.body.mesh import load_body
+    from mocap_gym.cameras.default import default_rig
+    from mocap_gym.datasets.sequence import ArraySequence
+    from mocap_gym.rendering import make_renderer
+
+    rig = default_rig(64, 48)
+    body = load_body("model")
+    t = 3
+    poses = np.repeat(body.rest_pose()[None], t, axis=0)
+    poses[:, 0] += 20.0 * np.arange(t)  # mm along x
+    poses[:, 3 + 3 * 12] = np.linspace(0.0, 0.3, t)  # a hip swing (rad)
+    masks = make_renderer("fast", rig, body).render(poses)
+    return ArraySequence(
+        "tiny", rig, masks, body.markers(poses), fps=60.0, poses=poses, subject="model"
+    )
+
+
+def broken_sequence():
+    raise RuntimeError("this sequence cannot be loaded")
+
+
+@pytest.fixture(autouse=True)
+def _tiny():
+    register_sequence("tiny", tiny_sequence)
+    yield
+    unregister_sequence("tiny")
+
+
+def tiny_grid(**kw) -> Grid:
+    base = {
+        "name": "tiny",
+        "algorithms": ["apf", "cmaes"],
+        "layouts": ["39"],
+        "budgets": [30],
+        "sequences": ["tiny"],
+        "seeds": 2,
+        "seed": 11,
+        "frames": 2,
+    }
+    base.update(kw)
+    return Grid(**base)
+
+
+def comparable(df: pd.DataFrame) -> pd.DataFrame:
+    """A results table without what depends on the machine (wall times)."""
+    return df.drop(columns=["wall_s"]).reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> pd.DataFrame:
+    register_sequence("tiny", tiny_sequence)
+    out = tmp_path_factory.mktemp("serial")
+    summary = rn.run_grid(tiny_grid(), out, executor="serial", progress=False)
+    assert summary.completed == 4 and summary.failed == 0
+    return rn.load_results(out)
+
+
+def test_results_follow_the_schema(reference: pd.DataFrame) -> None:
+    df = st.validate_results(reference)
+    assert list(reference.columns) == list(rn.COLUMNS)
+    assert len(df) == 4 * 2  # 4 runs x 2 frames
+    assert (df["status"] == "ok").all() and (df["traceback"] == "").all()
+    assert set(df["algorithm"]) == {"apf", "cmaes"} and set(df["seed"]) == {0, 1}
+    assert (df["evaluations"] == 30).all()
+    assert np.isfinite(df["error_mm"]).all() and (df["error_mm"] > 0).all()
+    assert df.groupby("run_id")["frame"].apply(list).map(lambda f: f == [0, 1]).all()
+
+
+@pytest.fixture(scope="module")
+def pool():
+    """One spawned pool of 2 workers for the module (a worker's start-up costs seconds)."""
+    with ProcessExecutor(2) as ex:
+        yield ex
+
+
+def test_process_pool_gives_identical_results(
+    pool: ProcessExecutor, reference: pd.DataFrame, tmp_path: Path
+) -> None:
+    summary = rn.run_grid(tiny_grid(), tmp_path, executor=pool, progress=False)
+    assert summary.completed == 4, summary.message()
+    pd.testing.assert_frame_equal(comparable(rn.load_results(tmp_path)), comparable(reference))
+
+
+def test_dask_local_cluster_gives_identical_results(
+    reference: pd.DataFrame, tmp_path: Path
+) -> None:
+    pytest.importorskip("distributed")
+    summary = rn.run_grid(
+        tiny_grid(),
+        tmp_path,
+        executor="dask",
+        workers=2,
+        progress=False,
+        executor_options={"processes": False},
+    )
+    assert summary.completed == 4 and summary.executor.startswith("dask (LocalCluster")
+    pd.testing.assert_frame_equal(comparable(rn.load_results(tmp_path)), comparable(reference))
+
+
+def test_resume_runs_only_what_is_missing(reference: pd.DataFrame, tmp_path: Path) -> None:
+    first = rn.run_grid(
+        tiny_grid(algorithms=["cmaes"]), tmp_path, executor="serial", progress=False
+    )
+    assert (first.completed, first.skipped) == (2, 0)
+    again = rn.run_grid(tiny_grid(), tmp_path, executor="serial", progress=False, resume=True)
+    assert (again.completed, again.skipped, again.total) == (2, 2, 4)
+    pd.testing.assert_frame_equal(comparable(rn.load_results(tmp_path)), comparable(reference))
+
+
+def test_finished_grid_does_nothing_and_says_so(reference: pd.DataFrame, tmp_path: Path) -> None:
+    rn.run_grid(tiny_grid(), tmp_path, executor="serial", progress=False)
+    stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").iterdir()}
+    again = rn.run_grid(tiny_grid(), tmp_path, executor="serial", progress=False)
+    assert again.nothing_to_do and "nothing to do" in again.message()
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").iterdir()} == stamps
+    assert "nothing to do" in (tmp_path / "bench.log").read_text(encoding="utf-8")
+
+
+def test_simulated_kill_loses_only_the_runs_in_flight(
+    reference: pd.DataFrame, tmp_path: Path
+) -> None:
+    rn.run_grid(tiny_grid(), tmp_path, executor="serial", progress=False)
+    runs = sorted((tmp_path / "runs").glob("*.parquet"))
+    lost = runs[:2]
+    for p in lost:  # two runs "in flight" when the driver died: one never written, one half
+        p.unlink()
+    (tmp_path / "runs" / f".{lost[1].stem}.1234.tmp").write_bytes(b"PAR1 half a file")
+    assert len(rn.load_results(tmp_path)) == 4  # the half-written file is not a result
+    again = rn.run_grid(tiny_grid(), tmp_path, executor="serial", progress=False, resume=True)
+    assert (again.completed, again.skipped) == (2, 2)
+    assert not list((tmp_path / "runs").glob(".*"))  # the partial file was swept
+    pd.testing.assert_frame_equal(comparable(rn.load_results(tmp_path)), comparable(reference))
+
+
+def test_a_failing_run_is_recorded_and_the_grid_goes_on(
+    reference: pd.DataFrame, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import mocap_gym.tracking.tracker as tracker
+
+    real = tracker.track
+    target = reference.query("algorithm == 'cmaes' and seed == 1")["rng_seed"].iloc[0]
+
+    def flaky(*args, **kw):
+        if kw["seed"] == target:
+            raise FloatingPointError("the optimizer blew up")
+        return real(*args, **kw)
+
+    monkeypatch.setattr(tracker, "track", flaky)
+    summary = rn.run_grid(tiny_grid(), tmp_path, executor="serial", progress=False)
+    assert (summary.completed, summary.failed) == (3, 1)
+    df = st.validate_results(rn.load_results(tmp_path))
+    bad = df[df["status"] == "failed"]
+    assert len(bad) == 1
+    row = bad.iloc[0]
+    assert (row["algorithm"], row["seed"], row["frame"]) == ("cmaes", 1, -1)
+    assert "FloatingPointError: the optimizer blew up" in row["traceback"]
+    assert np.isnan(row["error_mm"])
+    assert "FloatingPointError" in (tmp_path / "bench.log").read_text(encoding="utf-8")
+    # failed runs count as finished ...
+    assert rn.run_grid(tiny_grid(), tmp_path, executor="serial", progress=False).nothing_to_do
+    # ... until asked to retry them
+    monkeypatch.setattr(tracker, "track", real)
+    retry = rn.run_grid(tiny_grid(), tmp_path, executor="serial", progress=False, retry_failed=True)
+    assert (retry.completed, retry.failed, retry.skipped) == (1, 0, 3)
+    pd.testing.assert_frame_equal(comparable(rn.load_results(tmp_path)), comparable(reference))
+
+
+def test_a_failing_run_in_a_worker_process(pool: ProcessExecutor, tmp_path: Path) -> None:
+    grid = tiny_grid(sequences=["tiny", "test_bench_runner:broken_sequence"], algorithms=["apf"])
+    summary = rn.run_grid(grid, tmp_path, executor=pool, progress=False)
+    assert (summary.completed, summary.failed) == (2, 2)
+    df = rn.load_results(tmp_path)
+    bad = df[df["status"] == "failed"]
+    assert set(bad["sequence"]) == {"broken_sequence"} and (bad["frame"] == -1).all()
+    assert bad["traceback"].str.contains("RuntimeError: this sequence cannot be loaded").all()
+
+
+def test_bad_results_folders_are_refused_before_any_run(tmp_path: Path) -> None:
+    grid = tiny_grid()
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "notes.txt").write_text("mine", encoding="utf-8")
+    with pytest.raises(ValueError, match="not a results folder"):
+        rn.run_grid(grid, junk, executor="serial", progress=False)
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "grid.json").write_text(
+        json.dumps({"format": "mocap_gym.bench results", "version": 0, "mocap_gym": "0.0.1"}),
+        encoding="utf-8",
+    )
+    with pytest.raises(ValueError, match=r"incompatible version of mocap_gym\.bench"):
+        rn.run_grid(grid, old, executor="serial", progress=False)
+    assert not (old / "runs").exists()
+    other = tmp_path / "other"
+    rn.run_grid(grid.replace(algorithms=["apf"], seeds=1), other, executor="serial", progress=False)
+    with pytest.raises(
+        ValueError, match=r"another grid context \(frames: \[0, 2\] there, \[0, 1\] here"
+    ):
+        rn.run_grid(grid.replace(frames=1), other, executor="serial", progress=False)
+    with pytest.raises(ValueError, match="nothing to resume"):
+        rn.check_results_dir(tmp_path / "new", None, resume=True)
+
+
+# ---------------------------------------------------------------------------------- CLI
+def _config(tmp_path: Path, grid: Grid) -> Path:
+    import yaml
+
+    path = tmp_path / "grid.yaml"
+    path.write_text(yaml.safe_dump(grid.to_dict()), encoding="utf-8")
+    return path
+
+
+def test_cli_run_report_list(
+    reference: pd.DataFrame, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    grid = tiny_grid(sequences=["test_bench_runner:tiny_sequence"])
+    config, out = _config(tmp_path, grid), tmp_path / "res"
+    argv = [
+        "run",
+        "--config",
+        str(config),
+        "--out",
+        str(out),
+        "--executor",
+        "serial",
+        "--no-progress",
+    ]
+    assert cli.main(argv) == 0
+    assert "4 ok, 0 failed" in capsys.readouterr().out
+    assert cli.main(argv) == 0
+    assert "nothing to do" in capsys.readouterr().out
+    assert cli.main(["run", "--resume", "--out", str(out), "--dry-run"]) == 0
+    assert "4 runs; 4 already in" in capsys.readouterr().out
+    assert cli.main(["report", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "## Friedman" in printed and f"report: {out / 'report' / 'report.md'}" in printed
+    assert (out / "report" / "report.md").is_file()
+    assert cli.main(["list"]) == 0
+    printed = capsys.readouterr().out
+    assert "quick" in printed and "cmaes" in printed and "options:" in printed
+    # bad input: exit status 2, a clear message, nothing run
+    assert cli.main(["run", "--preset", "nope", "--out", str(tmp_path / "x")]) == 2
+    assert "unknown preset 'nope'" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("sub", ["run", "report", "list"])
+def test_every_subcommand_has_help(sub: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as e:
+        cli.main([sub, "--help"])
+    assert e.value.code == 0
+    assert "usage:" in capsys.readouterr().out
+
+
+def test_kill_9_of_the_driver_then_resume(reference: pd.DataFrame, tmp_path: Path) -> None:
+    """A real SIGKILL of `python -m mocap_gym.bench.cli run` mid-grid, then `run --resume`."""
+    grid = tiny_grid(sequences=["test_bench_runner:tiny_sequence"], seeds=4, budgets=[200])
+    config, out = _config(tmp_path, grid), tmp_path / "res"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), *sys.path])}
+    cmd = [
+        sys.executable,
+        "-m",
+        "mocap_gym.bench.cli",
+        "run",
+        "--config",
+        str(config),
+        "--out",
+        str(out),
+        "--executor",
+        "serial",
+        "--no-progress",
+    ]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if len(list((out / "runs").glob("*.parquet"))) >= 2:
+            break
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    kept = rn.finished_runs(out)
+    assert 1 <= len(kept) <= 8
+    # resume in this process (the same code path as the command line)
+    assert (
+        cli.main(["run", "--resume", "--out", str(out), "--executor", "serial", "--no-progress"])
+        == 0
+    )
+    df = rn.load_results(out)
+    assert df["run_id"].nunique() == 8 and (df["status"] == "ok").all()
+    # the runs written before the kill are byte-for-byte what a single run writes
+    ref = rn.run_grid(grid, tmp_path / "ref", executor="serial", progress=False)
+    assert ref.completed == 8
+    pd.testing.assert_frame_equal(comparable(df), comparable(rn.load_results(tmp_path / "ref")))
