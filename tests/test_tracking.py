@@ -76,7 +76,7 @@ def test_divergence_is_reported(tracking):
 
 
 def test_bad_input(tracking):
-    with pytest.raises(ValueError, match="unknown optimizer|did you mean|close"):
+    with pytest.raises(ValueError, match="close matches: cmaes"):
         track(tracking, "cmaess", budget=10)
     with pytest.raises(ValueError, match="option"):
         track(tracking, "cmaes", {"sigma": 0.3}, budget=10)
