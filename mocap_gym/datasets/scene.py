@@ -214,7 +214,7 @@ def make_scene(seed: int = 0) -> Scene:
                                     when the subject walks to the +x, -y side
     column      (-1800, 700)        2.1 m slim pillar near BW3's line of sight: a vertical
                                     strip of the subject on the -x, +y side
-    crate       (250, 1700)         0.75 m box in front of BW2, skin-coloured cardboard
+    crate       (250, 1800)         0.75 m box in front of BW2, skin-coloured cardboard
     table       (2300, 2100)        wooden table (top + legs), skin-like colour
     boxes       (-2400, 2300)       a stack of two boxes, one in the shirt's colour
     cabinet     (-2500, -2600)      1.8 m tall cabinet in the trousers' colour
@@ -233,7 +233,7 @@ def make_scene(seed: int = 0) -> Scene:
     clutter: list[Box | Cylinder] = [
         Cylinder("bin", at(0, 1650, -750), 190.0, 800.0, (0.55, 0.56, 0.52)),
         Cylinder("column", at(1, -1800, 700), 110.0, 2100.0, (0.70, 0.68, 0.62)),
-        Box("crate", at(2, 250, 1700), (700, 500, 750), (0.66, 0.50, 0.38), yaw=0.2),
+        Box("crate", at(2, 250, 1800), (700, 500, 750), (0.66, 0.50, 0.38), yaw=0.2),
         Box("table top", at(3, 2300, 2100), (1600, 800, 40), wood, yaw=0.6, z0=720),
         Box("boxes low", at(4, -2400, 2300), (800, 600, 600), (0.45, 0.38, 0.30), yaw=-0.3),
         Box(
