@@ -160,7 +160,10 @@ def _suite_index() -> dict[str, list[str]]:
     suites = _suites()
     if suites is None:
         return {}
-    return {s: list(suites.sequence_names(s)) for s in suites.suite_names()}
+    out = {}
+    for suite in suites.suite_names():  # sequence_names() gives full names "suite/sequence"
+        out[suite] = [n.partition("/")[2] if "/" in n else n for n in suites.sequence_names(suite)]
+    return out
 
 
 def _import_object(spec: str) -> Any:
@@ -765,9 +768,14 @@ class Grid:
     ) -> str | None:
         dim = layout.dim
         opts = dict(algo.options)
+        hierarchical = algo.hierarchical
+        if algo.optimizer == "psapf" and "partitions" not in opts:
+            # as the tracker does: PSAPF partitions the space like the hierarchy, by itself
+            opts["partitions"] = [b.tolist() for b in layout.blocks(hierarchy)]
+            hierarchical = False
         where = f"{algo.name!r} with options {algo.options_json} on the {layout.name}-DOF layout at budget {budget}"
         try:
-            if not algo.hierarchical:
+            if not hierarchical:
                 optimizers.make(
                     algo.optimizer, dim=dim, budget=budget, rng=0, x0=np.zeros(dim), **opts
                 )
