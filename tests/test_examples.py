@@ -1,0 +1,78 @@
+"""Every example runs on the small built-in suite (with small budgets)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def load(name: str):
+    spec = importlib.util.spec_from_file_location(f"example_{name}", EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_track_hcmaes(capsys):
+    load("track_hcmaes").main(["--budget", "60", "--frames", "3"])
+    out = capsys.readouterr().out
+    assert "h-cmaes on builtin-small/S1_walking" in out
+    rows = [line.split() for line in out.splitlines() if line.strip()[:1].isdigit()]
+    assert [int(r[0]) for r in rows] == [0, 1, 2]
+    assert all(np.isfinite(float(r[1])) for r in rows)
+
+
+def test_custom_optimizer(capsys):
+    module = load("custom_optimizer")
+    module.main(["--budget", "60", "--frames", "2", "--seeds", "1"])
+    out = capsys.readouterr().out
+    for name in ("apf", "one-plus-lambda", "h-one-plus-lambda"):
+        assert f"{name}: mean error" in out
+    # the plug-in (class + registration) really is under 30 lines
+    text = (EXAMPLES / "custom_optimizer.py").read_text()
+    block = text.split("# ---- the whole optimizer")[1].split("# ---- that's all")[0]
+    assert len(block.strip().splitlines()) < 30
+    assert module.OnePlusLambda.name == "one-plus-lambda"
+
+
+def test_random_agent(capsys):
+    load("random_agent").main(["--episodes", "2", "--budget", "20"])
+    out = capsys.readouterr().out
+    assert "frame 0:" in out
+    assert "frame 1:" in out
+
+
+def test_learn_step_size(tmp_path):
+    out = load("learn_step_size").main(
+        [
+            "--budget",
+            "40",
+            "--frames",
+            "1",
+            "--generations",
+            "1",
+            "--popsize",
+            "2",
+            "--seeds",
+            "1",
+            "--json",
+            str(tmp_path / "r.json"),
+        ]
+    )
+    assert (tmp_path / "r.json").exists()
+    assert len(out["policy"]) == 11
+    assert {r["algorithm"] for r in out["table"]} == {"cmaes", "cmaes+policy"}
+    assert set(out["wilcoxon"]) == {"error_mm", "fitness"}
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _registry_clean():
+    yield
+    from optimizers import registry
+
+    registry._REGISTRY.pop("one-plus-lambda", None)
