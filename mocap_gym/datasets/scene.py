@@ -13,13 +13,24 @@ skin, shoes), as in a real lab: a wall in the shirt's blue-grey, a skirting boar
 trousers, a wooden table and tiles near the skin tone. Background subtraction then leaves
 realistic holes where the subject passes in front of them.
 
+Colours: the subject wears a blue shirt, dark trousers and shoes, skin on the head, forearms
+and hands (:func:`subject_vertex_colors`).
+
 :class:`SceneRenderer` draws a scene through a calibrated :class:`~mocap_gym.cameras.CameraRig`
 with pyrender, the camera model exactly as :mod:`mocap_gym.rendering.pyrender_backend` does
-(pinhole canvas padded to cover the distorted image, warped by ``cv2.remap``): the empty scene
-once (:meth:`SceneRenderer.render_background`) and then frames with the skinned subject in it
-(:meth:`SceneRenderer.render_frame`), whose colour comes out of the GL depth test against the
-scene (clutter in front occludes the subject) with the subject's cast shadow from pyrender's
-directional shadow map, and the subject's exact visible silhouette from a segmentation pass.
+(pinhole canvas padded to cover the distorted image, warped by ``cv2.remap``):
+
+* :meth:`SceneRenderer.render_background`, once per rig and scene: the empty scene lit with the
+  main light's shadow map (clutter casts shadows), the same without the main light (how the floor
+  looks in a shadow), depth, and the floor's pixels;
+* :meth:`SceneRenderer.render_subject`, per frame: the subject's mesh alone, drawn only inside
+  its bounding box on each canvas (a fraction of the cost of a full frame on a CPU rasteriser):
+  colour with coverage (multisampled edges) and an exact segmentation with depth;
+  :meth:`SubjectRender.composite` pastes it over the background with a per-pixel depth test, so
+  clutter in front occludes the subject;
+* :meth:`SceneRenderer.shadow`: the subject's cast shadow on the floor (vertices projected along
+  the main light onto ``z = 0``, per-part hulls through each camera, a soft edge).
+
 It uses the process's one GL context (:func:`mocap_gym.rendering.gl.shared_offscreen`).
 
 Units: mm; world frame Z up (floor at ``z = 0``).
