@@ -8,10 +8,14 @@ then per camera and part:
 2. near plane: if any hull vertex has depth ``<= near`` (mm) the part is **dropped** in that
    camera (not drawn; a bounding sphere test skips the per-vertex check in the usual case);
 3. the camera centre in rest coordinates, ``c = -Aᵀ t``, classifies every hull face as front- or
-   back-facing (``n · c > d``); edges between the two kinds are the contour;
-4. the contour edges' end points are projected (Bouguet distortion included) and the edges are
-   scan-converted: for each image row ``y`` (pixel centres at integers) the crossings' min and
-   max give the part's span ``[xl, xr)``;
+   back-facing (``n · c > d``); edges between the two kinds are the contour, a closed loop. A
+   contour vertex is found by hill climbing ``X/Z`` on the vertex graph (from the previous
+   candidate's answer), then the loop is walked on the half-edge structure (with a brute-force
+   scan of every edge as the fallback for degenerate geometry);
+4. the contour vertices are projected (Bouguet distortion included) and the edges are
+   scan-converted: for each image row ``y`` (pixel centres at integers) the minimum crossing of
+   the left chain and the maximum of the right chain give the part's span ``[xl, xr)`` (order
+   independent, so the result does not depend on where the walk started);
 5. coverage rule, that of an exact rasteriser with the top-left convention: pixel ``(y, x)`` is
    covered when its centre is inside, i.e. rows ``ceil(ymin) <= y < ceil(ymax)`` and columns
    ``ceil(xl) <= x < ceil(xr)``; spans are clipped to the image.
@@ -119,37 +123,82 @@ def fk_kernel(poses, frames, offsets, parents, rot, pos):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _project(A, t, x, y, z, fc, cc, alpha, kc):
-    """Rest point (x, y, z) through the part/camera map and Bouguet's model: (u, v)."""
-    X = A[0, 0] * x + A[0, 1] * y + A[0, 2] * z + t[0]
-    Y = A[1, 0] * x + A[1, 1] * y + A[1, 2] * z + t[1]
-    Z = A[2, 0] * x + A[2, 1] * y + A[2, 2] * z + t[2]
-    xn = X / Z
-    yn = Y / Z
+def _project(M, x, y, z):
+    """Rest point (x, y, z) through the part/camera map and Bouguet's model: (u, v).
+
+    ``M`` is the tuple (a00 .. a22, t0 .. t2, fx, fy, cx, cy, alpha, k1, k2, p1, p2, k3) of
+    scalars (kept in registers rather than re-read from arrays).
+    """
+    a00, a01, a02, a10, a11, a12, a20, a21, a22, t0, t1, t2 = M[:12]
+    fx, fy, cx, cy, alpha, k1, k2, p1, p2, k3 = M[12:]
+    X = a00 * x + a01 * y + a02 * z + t0
+    Y = a10 * x + a11 * y + a12 * z + t1
+    Z = a20 * x + a21 * y + a22 * z + t2
+    iz = 1.0 / Z
+    xn = X * iz
+    yn = Y * iz
     r2 = xn * xn + yn * yn
-    radial = 1.0 + r2 * (kc[0] + r2 * (kc[1] + r2 * kc[4]))
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
     xy2 = 2.0 * xn * yn
-    xd = xn * radial + kc[2] * xy2 + kc[3] * (r2 + 2.0 * xn * xn)
-    yd = yn * radial + kc[2] * (r2 + 2.0 * yn * yn) + kc[3] * xy2
-    return fc[0] * (xd + alpha * yd) + cc[0], fc[1] * yd + cc[1]
+    xd = xn * radial + p1 * xy2 + p2 * (r2 + 2.0 * xn * xn)
+    yd = yn * radial + p1 * (r2 + 2.0 * yn * yn) + p2 * xy2
+    return fx * (xd + alpha * yd) + cx, fy * yd + cy
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _next_he(h):
+    """Next half-edge in the same triangle (half-edge 3 f + c -> 3 f + (c + 1) % 3)."""
+    c = h % 3
+    return h + 1 if c < 2 else h - 2
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _scan_edge(ua, va, ub, vb, xlr, height):
+    """Scan-convert the contour edge a -> b (front-face winding) into the row extents ``xlr``.
+
+    With the front faces' winding, edges running down the image (``vb > va``) bound the
+    silhouette on the left, edges running up on the right. Rows ``ceil(min v) .. ceil(max v) - 1``
+    (half-open, top-left rule), clipped to the image. ``xlr[2 r]`` keeps the minimum left crossing
+    of row ``r`` and ``xlr[2 r + 1]`` minus the maximum right crossing (both start at +inf), so
+    the result does not depend on the order of the edges. Returns the rows written (r0 > r1: none).
+    """
+    if va == vb:
+        return height, -1
+    side = 0 if vb > va else 1
+    if side:
+        ua, va, ub, vb = ub, vb, ua, va
+    sg = 1.0 - 2.0 * side
+    r0 = max(int(np.ceil(max(va, -1.0))), 0)
+    r1 = min(int(np.ceil(min(vb, height + 1.0))) - 1, height - 1)
+    slope = (ub - ua) / (vb - va)
+    x0 = (ua - va * slope) * sg
+    slope *= sg
+    r = r0
+    while r <= r1:  # a while loop: short trip counts, LLVM's vectorised range loop is slower
+        i = 2 * r + side
+        xlr[i] = min(xlr[i], x0 + r * slope)
+        r += 1
+    return r0, r1
 
 
 @njit(cache=True, nogil=True)
 def _camera_buckets(
     rot, pos, rest, Rv, Tv, fc, cc, alpha, kc, width, height, near,
-    points, point_start, planes, face_start, edges, edge_start, spheres,
-    A, b, t, front, pu, pv, pstamp, xl, xr, rstamp, stamp,
-    bs, be, bc, upto,
+    points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
+    he_origin, he_dest, he_rot, he_tface, vert_he, start_cache,
+    A, b, t, front, cidx, xlr, bs, bc, upto,
 ):  # fmt: skip
     """Spans of every part of one candidate in one camera, bucketed per row.
 
-    Writes ``bs[r, k], be[r, k]`` (inclusive columns) and ``bc[r]`` (count) for touched rows and
-    returns ``(row0, row1, stamp)``: the touched row range (row0 > row1: none) and the updated
-    stamp counter. ``bc`` must be zero on entry for every row; the caller resets it.
+    Writes ``bs[r * nj + k]`` (span ``k`` of row ``r``, packed ``start << 16 | end``, inclusive
+    columns) and ``bc[r]`` (count) for touched rows and
+    returns ``(row0, row1)``, the touched row range (row0 > row1: none). On entry ``bc`` must be
+    zero and ``xlr`` +inf everywhere (the caller resets ``bc``; ``xlr`` is restored here).
     """
     nj = rot.shape[0]
     row0 = height
     row1 = -1
+    inf = np.inf
     for j in range(nj):
         # part -> camera map: A = Rv rot_j, t = Rv (pos_j - rot_j rest_j) + Tv
         for a in range(3):
@@ -169,107 +218,165 @@ def _camera_buckets(
         if upto < 2:
             continue
         p0 = point_start[j]
-        p1 = point_start[j + 1]
         # near plane: bounding sphere first, vertices only when it straddles
         zc = A[2, 0] * spheres[j, 0] + A[2, 1] * spheres[j, 1] + A[2, 2] * spheres[j, 2] + t[2]
         if zc - spheres[j, 3] <= near:
             behind = False
-            for p in range(p0, p1):
+            for p in range(p0, point_start[j + 1]):
                 z = A[2, 0] * points[p, 0] + A[2, 1] * points[p, 1] + A[2, 2] * points[p, 2] + t[2]
                 if z <= near:
                     behind = True
                     break
             if behind:
                 continue
-        # camera centre in rest coordinates: c = -Aᵀ t
+        # camera centre in rest coordinates: c = -Aᵀ t; front faces: n·c > d
         c0 = -(A[0, 0] * t[0] + A[1, 0] * t[1] + A[2, 0] * t[2])
         c1 = -(A[0, 1] * t[0] + A[1, 1] * t[1] + A[2, 1] * t[2])
         c2 = -(A[0, 2] * t[0] + A[1, 2] * t[1] + A[2, 2] * t[2])
         f0 = face_start[j]
+        h0 = 3 * f0
+        M = (
+            A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2], A[2, 0], A[2, 1], A[2, 2],
+            t[0], t[1], t[2], fc[0], fc[1], cc[0], cc[1], alpha, kc[0], kc[1], kc[2], kc[3], kc[4],
+        )  # fmt: skip
+        # every face's side, in one branch-free (vectorisable) pass over the part's planes
         nf = face_start[j + 1] - f0
-        for f in range(nf):
-            q = f0 + f
-            front[f] = (
-                planes[q, 0] * c0 + planes[q, 1] * c1 + planes[q, 2] * c2 > planes[q, 3]
-            )
-        stamp += 1
+        ax = pnx[f0 : f0 + nf]
+        ay = pny[f0 : f0 + nf]
+        az = pnz[f0 : f0 + nf]
+        ad = pd[f0 : f0 + nf]
+        for qf in range(nf):  # signed distance of c above each face (> 0: front-facing)
+            front[qf] = ax[qf] * c0 + ay[qf] * c1 + az[qf] * c2 - ad[qf]
         pr0 = height
         pr1 = -1
-        for e in range(edge_start[j], edge_start[j + 1]):
-            if front[edges[e, 2]] == front[edges[e, 3]]:
-                continue
-            ia = edges[e, 0]
-            ib = edges[e, 1]
-            if pstamp[ia] != stamp:
-                q = p0 + ia
-                pu[ia], pv[ia] = _project(
-                    A, t, points[q, 0], points[q, 1], points[q, 2], fc, cc, alpha, kc
-                )
-                pstamp[ia] = stamp
-            if pstamp[ib] != stamp:
-                q = p0 + ib
-                pu[ib], pv[ib] = _project(
-                    A, t, points[q, 0], points[q, 1], points[q, 2], fc, cc, alpha, kc
-                )
-                pstamp[ib] = stamp
-            if upto < 3:
-                continue
-            ua, va, ub, vb = pu[ia], pv[ia], pu[ib], pv[ib]
-            if va == vb:
-                continue
-            if va > vb:
-                ua, va, ub, vb = ub, vb, ua, va
-            # rows ceil(va) .. ceil(vb) - 1, clipped to the image
-            fa = max(va, -1.0)
-            fb = min(vb, height + 1.0)
-            r0 = max(int(np.ceil(fa)), 0)
-            r1 = min(int(np.ceil(fb)) - 1, height - 1)
-            if r0 > r1:
-                continue
-            slope = (ub - ua) / (vb - va)
-            for r in range(r0, r1 + 1):
-                x = ua + (r - va) * slope
-                if rstamp[r] != stamp:
-                    rstamp[r] = stamp
-                    xl[r] = x
-                    xr[r] = x
+        # start: the vertex extreme along the image x axis (max X/Z) is on the contour. Found by
+        # hill climbing on the hull's vertex graph from the last extreme of this part and camera
+        # (a linear-fractional function on a convex polytope in front of the camera has no local
+        # maxima but the global one), so usually in a few steps.
+        best = start_cache[j]
+        q = p0 + best
+        bx = M[0] * points[q, 0] + M[1] * points[q, 1] + M[2] * points[q, 2] + M[9]
+        bz = M[6] * points[q, 0] + M[7] * points[q, 1] + M[8] * points[q, 2] + M[11]
+        n_pts = point_start[j + 1] - p0
+        for _ in range(n_pts):
+            cand = -1
+            g0 = vert_he[p0 + best]
+            g = g0
+            for _ in range(256):
+                nb = he_dest[h0 + g]
+                q = p0 + nb
+                X = M[0] * points[q, 0] + M[1] * points[q, 1] + M[2] * points[q, 2] + M[9]
+                Z = M[6] * points[q, 0] + M[7] * points[q, 1] + M[8] * points[q, 2] + M[11]
+                if X * bz > bx * Z:
+                    cand = nb
+                    bx = X
+                    bz = Z
+                g = he_rot[h0 + g]
+                if g == g0:
+                    break
+            if cand < 0:
+                break
+            best = cand
+        start_cache[j] = best
+        # walk the contour: half-edges h with a front face and a back twin face, in the front
+        # faces' winding; around each contour vertex rotate to the next one
+        ok = False
+        hs = -1
+        g0 = vert_he[p0 + best]
+        h = g0
+        for _ in range(256):
+            if front[h // 3] > 0.0 and not front[he_tface[h0 + h]] > 0.0:
+                hs = h
+                break
+            h = he_rot[h0 + h]
+            if h == g0:
+                break
+        if hs >= 0:
+            start = best
+            q = p0 + start
+            u0, v0 = _project(M, points[q, 0], points[q, 1], points[q, 2])
+            ua, va = u0, v0
+            h = hs
+            for _ in range(2 * n_pts):
+                g = _next_he(h)  # leaves the end point of h, in the same (front) face
+                nb = he_origin[h0 + g]
+                if nb == start:
+                    ub, vb = u0, v0
                 else:
-                    if x < xl[r]:
-                        xl[r] = x
-                    if x > xr[r]:
-                        xr[r] = x
-            if r0 < pr0:
-                pr0 = r0
-            if r1 > pr1:
-                pr1 = r1
+                    q = p0 + nb
+                    ub, vb = _project(M, points[q, 0], points[q, 1], points[q, 2])
+                if upto >= 3:
+                    r0, r1 = _scan_edge(ua, va, ub, vb, xlr, height)
+                    if r0 <= r1:
+                        pr0 = min(pr0, r0)
+                        pr1 = max(pr1, r1)
+                if nb == start:
+                    ok = True
+                    break
+                ua, va = ub, vb
+                found = False
+                for _ in range(256):
+                    if not front[he_tface[h0 + g]] > 0.0:
+                        found = True
+                        break
+                    g = he_rot[h0 + g]
+                if not found:
+                    break
+                h = g
+        if not ok:
+            # degenerate geometry (no simple contour loop found): clear what the walk wrote
+            # and scan every contour edge on its own
+            for r in range(2 * pr0, 2 * pr1 + 2):
+                xlr[r] = inf
+            pr0 = height
+            pr1 = -1
+            k = 0
+            for e in range(edge_start[j], edge_start[j + 1]):
+                ff = front[edges[e, 2]] > 0.0
+                cidx[k] = e
+                k += ff != (front[edges[e, 3]] > 0.0)
+            for i in range(k):
+                e = cidx[i]
+                ia, ib = edges[e, 0], edges[e, 1]
+                if not front[edges[e, 2]] > 0.0:
+                    ia, ib = ib, ia
+                q = p0 + ia
+                ua, va = _project(M, points[q, 0], points[q, 1], points[q, 2])
+                q = p0 + ib
+                ub, vb = _project(M, points[q, 0], points[q, 1], points[q, 2])
+                if upto >= 3:
+                    r0, r1 = _scan_edge(ua, va, ub, vb, xlr, height)
+                    if r0 <= r1:
+                        pr0 = min(pr0, r0)
+                        pr1 = max(pr1, r1)
         if upto < 3:
             continue
         wmax = width + 1.0
-        for r in range(pr0, pr1 + 1):
-            if rstamp[r] != stamp:
-                continue
-            a = max(xl[r], -1.0)
-            bb = min(xr[r], wmax)
-            if not a <= bb:  # also false for NaN
-                continue
-            s = max(int(np.ceil(a)), 0)
-            en = min(int(np.ceil(bb)) - 1, width - 1)
-            if s > en:
-                continue
-            k = bc[r]
-            bs[r, k] = s
-            be[r, k] = en
-            bc[r] = k + 1
-            if r < row0:
-                row0 = r
-            if r > row1:
-                row1 = r
-    return row0, row1, stamp
+        r = pr0
+        while r <= pr1:
+            a = max(xlr[2 * r], -1.0)
+            bb = min(-xlr[2 * r + 1], wmax)
+            xlr[2 * r] = inf
+            xlr[2 * r + 1] = inf
+            if a <= bb:  # false for NaN, and for rows only one side reached
+                s = max(int(np.ceil(a)), 0)
+                en = min(int(np.ceil(bb)) - 1, width - 1)
+                if s <= en:
+                    k = bc[r]
+                    bs[r * nj + k] = (s << 16) | en  # sorts by start
+                    bc[r] = k + 1
+                    row0 = min(row0, r)
+                    row1 = max(row1, r)
+            r += 1
+    return row0, row1
 
 
 @njit(cache=True, nogil=True)
-def _reduce_rows(bs, be, bc, row0, row1, prefix_v):
-    """|M| and |M ∧ F| of the bucketed spans (rows row0..row1); resets ``bc`` on those rows."""
+def _reduce_rows(bs, bc, nj, row0, row1, prefix_v):
+    """|M| and |M ∧ F| of the bucketed spans (rows row0..row1); resets ``bc`` on those rows.
+
+    ``bs[r * nj + k]`` holds span ``k`` of row ``r`` packed as ``start << 16 | end`` (inclusive).
+    """
     area = 0
     overlap = 0
     for r in range(row0, row1 + 1):
@@ -277,25 +384,21 @@ def _reduce_rows(bs, be, bc, row0, row1, prefix_v):
         if k == 0:
             continue
         bc[r] = 0
-        srow = bs[r]
-        erow = be[r]
+        o = r * nj
         # insertion sort by start (k <= number of parts)
         for i in range(1, k):
-            s = srow[i]
-            e = erow[i]
+            key = bs[o + i]
             m = i - 1
-            while m >= 0 and srow[m] > s:
-                srow[m + 1] = srow[m]
-                erow[m + 1] = erow[m]
+            while m >= 0 and bs[o + m] > key:
+                bs[o + m + 1] = bs[o + m]
                 m -= 1
-            srow[m + 1] = s
-            erow[m + 1] = e
+            bs[o + m + 1] = key
         pre = prefix_v[r]
-        cs = srow[0]
-        ce = erow[0]
+        cs = bs[o] >> 16
+        ce = bs[o] & 0xFFFF
         for i in range(1, k):
-            s = srow[i]
-            e = erow[i]
+            s = bs[o + i] >> 16
+            e = bs[o + i] & 0xFFFF
             if s > ce + 1:
                 area += ce - cs + 1
                 overlap += pre[ce + 1] - pre[cs]
@@ -309,7 +412,7 @@ def _reduce_rows(bs, be, bc, row0, row1, prefix_v):
 
 
 @njit(cache=True, nogil=True)
-def _scratch(nj, height, max_p, max_f):
+def _scratch(nj, height, max_p, max_f, max_e):
     """Scratch buffers of one worker (allocated once per batch)."""
     return (
         np.empty((nj, 3, 3)),  # rot
@@ -319,15 +422,10 @@ def _scratch(nj, height, max_p, max_f):
         np.empty((3, 3)),  # A
         np.empty(3),  # b
         np.empty(3),  # t
-        np.empty(max_f, dtype=np.bool_),  # front
-        np.empty(max_p),  # pu
-        np.empty(max_p),  # pv
-        np.zeros(max_p, dtype=np.int64),  # pstamp
-        np.empty(height),  # xl
-        np.empty(height),  # xr
-        np.zeros(height, dtype=np.int64),  # rstamp
-        np.empty((height, nj), dtype=np.int32),  # bs
-        np.empty((height, nj), dtype=np.int32),  # be
+        np.empty(max_f),  # front: signed distances of the camera centre to the faces
+        np.empty(max_e, dtype=np.int64),  # cidx
+        np.full(2 * height, np.inf),  # xlr
+        np.empty(height * nj, dtype=np.int64),  # bs: packed spans, nj per row
         np.zeros(height, dtype=np.int32),  # bc
     )
 
@@ -336,7 +434,8 @@ def _scratch(nj, height, max_p, max_f):
 def counts_kernel(
     poses, frames, offsets, parents, rest,
     R, T, fc, cc, alpha, kc, width, height, near,
-    points, point_start, planes, face_start, edges, edge_start, spheres, max_p, max_f,
+    points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
+    he_origin, he_dest, he_rot, he_tface, vert_he, start_cache, max_p, max_f, max_e,
     prefix, out, upto,
 ):  # fmt: skip
     """out (N, V, 2) int64 <- |M|, |M ∧ F| of poses (N, 51) against prefix (V, H, W + 1).
@@ -346,10 +445,9 @@ def counts_kernel(
     """
     nj = frames.shape[0]
     nv = R.shape[0]
-    (rot, pos, m, loc, A, b, t, front, pu, pv, pstamp, xl, xr, rstamp, bs, be, bc) = _scratch(
-        nj, height, max_p, max_f
+    (rot, pos, m, loc, A, b, t, front, cidx, xlr, bs, bc) = _scratch(
+        nj, height, max_p, max_f, max_e
     )
-    stamp = 0
     for n in range(poses.shape[0]):
         _fk(poses[n], frames, offsets, parents, rot, pos, m, loc)
         for v in range(nv):
@@ -357,16 +455,17 @@ def counts_kernel(
             out[n, v, 1] = 0
             if upto < 2:
                 continue
-            row0, row1, stamp = _camera_buckets(
+            row0, row1 = _camera_buckets(
                 rot, pos, rest, R[v], T[v], fc[v], cc[v], alpha[v], kc[v], width, height, near,
-                points, point_start, planes, face_start, edges, edge_start, spheres,
-                A, b, t, front, pu, pv, pstamp, xl, xr, rstamp, stamp, bs, be, bc, upto,
+                points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
+                he_origin, he_dest, he_rot, he_tface, vert_he, start_cache[v],
+                A, b, t, front, cidx, xlr, bs, bc, upto,
             )  # fmt: skip
             if upto < 4:
                 for r in range(row0, row1 + 1):
                     bc[r] = 0
                 continue
-            area, overlap = _reduce_rows(bs, be, bc, row0, row1, prefix[v])
+            area, overlap = _reduce_rows(bs, bc, nj, row0, row1, prefix[v])
             out[n, v, 0] = area
             out[n, v, 1] = overlap
 
@@ -375,28 +474,30 @@ def counts_kernel(
 def render_kernel(
     poses, frames, offsets, parents, rest,
     R, T, fc, cc, alpha, kc, width, height, near,
-    points, point_start, planes, face_start, edges, edge_start, spheres, max_p, max_f,
+    points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
+    he_origin, he_dest, he_rot, he_tface, vert_he, start_cache, max_p, max_f, max_e,
     masks,
 ):  # fmt: skip
     """masks (N, V, H, W) bool, zeroed by the caller <- the spans of :func:`counts_kernel`."""
     nj = frames.shape[0]
     nv = R.shape[0]
-    (rot, pos, m, loc, A, b, t, front, pu, pv, pstamp, xl, xr, rstamp, bs, be, bc) = _scratch(
-        nj, height, max_p, max_f
+    (rot, pos, m, loc, A, b, t, front, cidx, xlr, bs, bc) = _scratch(
+        nj, height, max_p, max_f, max_e
     )
-    stamp = 0
     for n in range(poses.shape[0]):
         _fk(poses[n], frames, offsets, parents, rot, pos, m, loc)
         for v in range(nv):
-            row0, row1, stamp = _camera_buckets(
+            row0, row1 = _camera_buckets(
                 rot, pos, rest, R[v], T[v], fc[v], cc[v], alpha[v], kc[v], width, height, near,
-                points, point_start, planes, face_start, edges, edge_start, spheres,
-                A, b, t, front, pu, pv, pstamp, xl, xr, rstamp, stamp, bs, be, bc, 4,
+                points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
+                he_origin, he_dest, he_rot, he_tface, vert_he, start_cache[v],
+                A, b, t, front, cidx, xlr, bs, bc, 4,
             )  # fmt: skip
             mv = masks[n, v]
             for r in range(row0, row1 + 1):
                 for k in range(bc[r]):
-                    mv[r, bs[r, k] : be[r, k] + 1] = True
+                    key = bs[r * nj + k]
+                    mv[r, key >> 16 : (key & 0xFFFF) + 1] = True
                 bc[r] = 0
 
 
@@ -410,13 +511,8 @@ def fitness_kernel(counts, fg_area, out):
             m = counts[n, v, 0]
             o = counts[n, v, 1]
             f = fg_area[v]
-            if m == 0:
-                t1 = 0.0 if f == 0 else 0.5
-            else:
-                t1 = (m - o) / (2.0 * m)
-            if f == 0:
-                t2 = 0.0 if m == 0 else 0.5
-            else:
-                t2 = (f - o) / (2.0 * f)
+            # a zero denominator counts 1/2 when the other set is non-empty, else 0
+            t1 = (0.0 if f == 0 else 0.5) if m == 0 else (m - o) / (2.0 * m)
+            t2 = (0.0 if m == 0 else 0.5) if f == 0 else (f - o) / (2.0 * f)
             acc += t1 + t2
         out[n] = acc / nv

@@ -33,9 +33,7 @@ def fibonacci_sphere(n: int) -> np.ndarray:
     i = np.arange(n) + 0.5
     phi = np.arccos(1.0 - 2.0 * i / n)
     theta = np.pi * (1.0 + 5.0**0.5) * i
-    return np.stack(
-        [np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)], axis=1
-    )
+    return np.stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)], axis=1)
 
 
 def decimate_hull(points: np.ndarray, tolerance_mm: float, n_directions: int = 4000) -> np.ndarray:
@@ -64,7 +62,9 @@ class PackedHulls:
 
     ``points`` (P, 3); ``planes`` (F, 4) as ``n_x, n_y, n_z, d`` (outward unit normal, ``n·x <= d``
     inside); ``edges`` (E, 4) int32 as vertex a, vertex b (part-local indices), face f, face g
-    (part-local); ``spheres`` (J, 4) as centre xyz, radius.
+    (part-local; ``a -> b`` is counter-clockwise in ``f`` seen from outside); half-edges
+    ``he_origin``, ``he_twin`` (3F,) (part-local; part ``j``'s start at ``3 * face_start[j]``) and
+    ``vert_he`` (P,) as in :func:`_hull_part`; ``spheres`` (J, 4) as centre xyz, radius.
     """
 
     points: np.ndarray
@@ -74,6 +74,9 @@ class PackedHulls:
     edges: np.ndarray
     edge_start: np.ndarray
     spheres: np.ndarray
+    he_origin: np.ndarray
+    he_twin: np.ndarray
+    vert_he: np.ndarray
 
     @property
     def n_parts(self) -> int:
@@ -83,36 +86,70 @@ class PackedHulls:
         return self.points[self.point_start[j] : self.point_start[j + 1]]
 
 
-def _hull_part(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points, planes (F, 4) and edges (E, 4) of the convex hull of ``p`` (P, 3)."""
+def _hull_part(p: np.ndarray) -> tuple:
+    """Points, planes (F, 4), oriented edges (E, 4) and half-edges of the hull of ``p`` (P, 3).
+
+    Triangles are wound counter-clockwise seen from outside; each edge ``(a, b, f, g)`` runs
+    ``a -> b`` in face ``f`` (and ``b -> a`` in face ``g``). Half-edges: ``3 f + c`` runs from
+    corner ``c`` of face ``f`` to corner ``c + 1``; ``he_origin``, ``he_twin`` (3F,) and
+    ``vert_he`` (P,), one half-edge leaving each vertex (all part-local indices).
+    """
     hull = ConvexHull(p)
     keep = np.unique(hull.simplices)
     remap = np.full(len(p), -1)
     remap[keep] = np.arange(len(keep))
     pts = p[keep]
     tri = remap[hull.simplices]
+    normal = hull.equations[:, :3]  # outward unit normals: n·x + off <= 0 inside
+    cross = np.cross(pts[tri[:, 1]] - pts[tri[:, 0]], pts[tri[:, 2]] - pts[tri[:, 0]])
+    flip = np.einsum("fa,fa->f", cross, normal) < 0
+    tri[flip] = tri[flip][:, ::-1]
     planes = np.empty((len(tri), 4))
-    planes[:, :3] = hull.equations[:, :3]  # outward unit normals: n·x + off <= 0 inside
+    planes[:, :3] = normal
     planes[:, 3] = -hull.equations[:, 3]
-    # undirected edges -> the two faces sharing them
-    e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    # directed half-edges a -> b of face f; pair each with its twin b -> a
+    a = np.concatenate([tri[:, 0], tri[:, 1], tri[:, 2]])
+    b = np.concatenate([tri[:, 1], tri[:, 2], tri[:, 0]])
     f = np.tile(np.arange(len(tri)), 3)
-    e.sort(axis=1)
-    order = np.lexsort((e[:, 1], e[:, 0]))
-    e, f = e[order], f[order]
-    if len(e) % 2 or not (np.all(e[0::2] == e[1::2])):
+    n = len(pts)
+    twin = {int(k): i for i, k in enumerate(b * n + a)}
+    if len(twin) != len(a):
+        raise ValueError("part hull is not a closed, consistently wound triangulation")
+    twin_of = np.array([twin[int(k)] for k in a * n + b], dtype=np.int32)
+    # half-edge i = 3 f + c runs tri[f, c] -> tri[f, (c + 1) % 3]; index layout matches a/b
+    # above only after reordering from "column-major" (c * F + f) to "face-major" (3 f + c)
+    F = len(tri)
+    perm = (np.arange(3 * F) % 3) * F + np.arange(3 * F) // 3  # face-major -> column-major
+    inv = np.empty_like(perm)
+    inv[perm] = np.arange(3 * F)
+    he_origin = a[perm].astype(np.int32)
+    he_twin = inv[twin_of[perm]].astype(np.int32)
+    vert_he = np.full(n, -1, dtype=np.int32)
+    vert_he[he_origin[::-1]] = np.arange(3 * F, dtype=np.int32)[::-1]
+    if np.any(vert_he < 0):
+        raise ValueError("part hull has a vertex without faces")
+    edges = []
+    for i in range(len(a)):
+        if a[i] < b[i]:
+            j = twin.get(int(a[i] * n + b[i]))
+            if j is None:
+                raise ValueError("part hull is not a closed 2-manifold triangulation")
+            edges.append((a[i], b[i], f[i], f[j]))
+    if 2 * len(edges) != len(a):
         raise ValueError("part hull is not a closed 2-manifold triangulation")
-    edges = np.concatenate([e[0::2], f[0::2, None], f[1::2, None]], axis=1).astype(np.int32)
-    return pts, planes, edges
+    return pts, planes, np.array(edges, dtype=np.int32), (he_origin, he_twin, vert_he)
 
 
-def pack_hulls(part_points: tuple[np.ndarray, ...] | list[np.ndarray], tolerance_mm: float) -> PackedHulls:
+def pack_hulls(
+    part_points: tuple[np.ndarray, ...] | list[np.ndarray], tolerance_mm: float
+) -> PackedHulls:
     """Prepare every part's hull (decimated to ``tolerance_mm``) for the rasteriser."""
-    pts_l, planes_l, edges_l, spheres = [], [], [], []
+    pts_l, planes_l, edges_l, spheres, hes = [], [], [], [], []
     for p in part_points:
         p = np.asarray(p, dtype=np.float64)
         sub = p[decimate_hull(p, tolerance_mm)]
-        pts, planes, edges = _hull_part(sub)
+        pts, planes, edges, he = _hull_part(sub)
+        hes.append(he)
         lo, hi = pts.min(0), pts.max(0)
         centre = 0.5 * (lo + hi)
         radius = float(np.linalg.norm(pts - centre, axis=1).max())
@@ -132,4 +169,7 @@ def pack_hulls(part_points: tuple[np.ndarray, ...] | list[np.ndarray], tolerance
         edges=np.ascontiguousarray(np.concatenate(edges_l)),
         edge_start=start(edges_l),
         spheres=np.array(spheres),
+        he_origin=np.concatenate([h[0] for h in hes]),
+        he_twin=np.concatenate([h[1] for h in hes]),
+        vert_he=np.concatenate([h[2] for h in hes]),
     )

@@ -34,7 +34,9 @@ def _part_slices(body: BodyModel) -> list[slice]:
     return [slice(int(e - s), int(e)) for s, e in zip(sizes, ends, strict=True)]
 
 
-def exact_part_masks(rig, body: BodyModel, full_poses: np.ndarray, near: float = 10.0) -> np.ndarray:
+def exact_part_masks(
+    rig, body: BodyModel, full_poses: np.ndarray, near: float = 10.0
+) -> np.ndarray:
     """(N, V, H, W) bool: exact centre-sampled silhouettes of the full part hulls (test reference)."""
     poses = check_full_poses(full_poses)
     width, height = int(rig.sizes[0, 0]), int(rig.sizes[0, 1])

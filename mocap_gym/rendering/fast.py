@@ -34,7 +34,8 @@ name               type        default    meaning
 ``rig``            CameraRig   —          cameras (all of one image size)
 ``body``           BodyModel   —          the tracking model's subject
 ``geometry``       str         "parts"    only ``"parts"`` (rigid convex pieces)
-``tolerance_mm``   float       0.0        hull decimation tolerance (0 = exact hulls)
+``tolerance_mm``   float       0.5        hull decimation tolerance (0 = exact hulls);
+                                          0.5 mm: IoU ≈ 0.999 vs exact, ~15% faster
 ``near``           float       10.0       near plane, mm
 =================  ==========  =========  ===================================================
 """
@@ -67,12 +68,14 @@ class FastRenderer(SilhouetteRenderer):
         body: BodyModel,
         geometry: str = "parts",
         *,
-        tolerance_mm: float = 0.0,
+        tolerance_mm: float = 0.5,
         near: float = 10.0,
     ) -> None:
         super().__init__(rig, body, geometry)
         if not (np.isfinite(tolerance_mm) and tolerance_mm >= 0):
             raise ValueError(f"tolerance_mm must be finite and >= 0, got {tolerance_mm}")
+        if self.image_shape[1] > 32767 or self.image_shape[2] > 32767:
+            raise ValueError(f"images up to 32767 pixels a side, got {self.image_shape[1:]}")
         if not (np.isfinite(near) and near > 0):
             raise ValueError(f"near must be a positive distance in mm, got {near}")
         self.tolerance_mm = float(tolerance_mm)
@@ -87,6 +90,7 @@ class FastRenderer(SilhouetteRenderer):
         h = self.hulls
         self._max_p = int(np.diff(h.point_start).max())
         self._max_f = int(np.diff(h.face_start).max())
+        self._max_e = int(np.diff(h.edge_start).max())
         self._cam = (
             np.ascontiguousarray(rig.R, dtype=np.float64),
             np.ascontiguousarray(rig.T, dtype=np.float64),
@@ -95,9 +99,23 @@ class FastRenderer(SilhouetteRenderer):
             np.ascontiguousarray(rig.alpha_c, dtype=np.float64),
             np.ascontiguousarray(rig.kc, dtype=np.float64),
         )
+        # planes as separate contiguous arrays (vectorised side tests); half-edge helpers:
+        # destination, rotation about the origin (next of twin) and the twin's face
+        pl = [np.ascontiguousarray(h.planes[:, i]) for i in range(4)]
+        he = np.arange(len(h.he_twin))
+        nxt = he - he % 3 + (he % 3 + 1) % 3
+        twin = h.he_twin.astype(np.int64)  # part-local; a part's half-edges start at 3 f0
+        he_dest = h.he_origin[nxt]
+        tw_next = twin - twin % 3 + (twin % 3 + 1) % 3
+        he_rot = tw_next.astype(np.int32)
+        he_tface = (twin // 3).astype(np.int32)
+        #: per camera and part, the last start vertex of the contour walk (a cache: results do
+        #: not depend on it; not thread-safe, one renderer per thread)
+        self._start_cache = np.zeros((n_cams, len(h.point_start) - 1), dtype=np.int64)
         self._geom = (
-            h.points, h.point_start, h.planes, h.face_start, h.edges, h.edge_start, h.spheres,
-            self._max_p, self._max_f,
+            h.points, h.point_start, *pl, h.face_start, h.edges, h.edge_start, h.spheres,
+            h.he_origin, he_dest.astype(np.int32), he_rot, he_tface, h.vert_he, self._start_cache,
+            self._max_p, self._max_f, self._max_e,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ helpers
@@ -124,7 +142,9 @@ class FastRenderer(SilhouetteRenderer):
         K.render_kernel(*self._args(poses), masks)
         return masks
 
-    def counts(self, full_poses: np.ndarray, fg: Foreground, *, _upto: int = K.STAGE_ALL) -> np.ndarray:
+    def counts(
+        self, full_poses: np.ndarray, fg: Foreground, *, _upto: int = K.STAGE_ALL
+    ) -> np.ndarray:
         """(N, V, 2) int64: ``|M|`` and ``|M ∧ F|`` per candidate and camera, no mask drawn."""
         poses = check_full_poses(full_poses)
         self._check_fg(fg)
