@@ -459,7 +459,15 @@ def generate_suite(
 
         out = []
         for n in tqdm(names, desc=f"suite {suite}", disable=not progress):
-            out.append(get_sequence(n, cache_dir, motions_dir, renderer=renderer))
+            out.append(
+                get_sequence(
+                    n,
+                    cache_dir,
+                    motions_dir,
+                    renderer=renderer,
+                    progress=progress and variant.name == "full",  # per-frame bars: long runs
+                )
+            )
         return out
     finally:
         if renderer is not None:
