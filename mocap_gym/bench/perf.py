@@ -1,0 +1,300 @@
+"""``python -m mocap_gym.bench perf``: evaluations per second of the whole fitness, per backend.
+
+What is timed is :meth:`SilhouetteRenderer.fitness` end to end (validation, forward kinematics,
+posing, projection, rasterisation and reduction to the fitness of SPEC §3) for a batch of
+candidate poses against one frame's foreground, on **one core** (numba and BLAS limited to one
+thread). Grid: backends × image sizes (640×480, 320×240) × batch sizes (1, 64), the default
+4-camera rig.
+
+Workload: candidates are random poses around a standing pose (angles ± N(0, 0.1 rad), root
+± N(0, 30 mm)), evaluated against a *real* foreground: the fast backend's silhouettes of a nearby
+pose (angles + N(0, 0.05 rad)), so model and mask overlap as in tracking. The foreground's
+per-frame precomputation (|F|, row prefix sums) happens once, outside the timing, as in tracking.
+
+Timing: one warm-up call (numba compilation, GL start-up) outside the timing, then ``repeats``
+timed calls; the median wall-clock time per evaluation is reported (and the median thread CPU
+time, which is robust to other processes on a shared machine). Speed-ups are ratios of
+``ms_per_eval`` against ``pyrender`` and against ``cv2`` (the simple numpy/OpenCV baseline of
+:class:`mocap_gym.rendering._reference.Cv2HullRenderer`) measured in the same run.
+
+For the fast backend the pieces are timed as well: FK alone, FK + posing + contour extraction and
+projection, + edge scan conversion, and the whole kernel (+ span merge and reduction).
+
+``--json FILE`` writes a list of records with the keys ``backend, width, height, cameras,
+batch, ms_per_eval, evals_per_s, cpu_ms_per_eval, repeats, speedup_vs_pyrender,
+speedup_vs_cv2, note``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+DEFAULT_BACKENDS = ("fast", "cv2", "pyrender")
+SIZES = ((640, 480), (320, 240))
+BATCHES = (1, 64)
+
+
+@dataclass
+class Record:
+    backend: str
+    width: int
+    height: int
+    cameras: int
+    batch: int
+    ms_per_eval: float | None
+    evals_per_s: float | None
+    cpu_ms_per_eval: float | None = None
+    repeats: int = 0
+    speedup_vs_pyrender: float | None = None
+    speedup_vs_cv2: float | None = None
+    note: str = ""
+
+
+def limit_threads() -> Any:
+    """One thread for numba, BLAS and OpenCV; returns the threadpoolctl limiter (keep it alive)."""
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    limiter = None
+    try:
+        from threadpoolctl import threadpool_limits
+
+        limiter = threadpool_limits(limits=1)
+    except ImportError:  # optional: the environment variables above still apply to new pools
+        limiter = None
+    import numba
+
+    numba.set_num_threads(1)
+    import cv2
+
+    cv2.setNumThreads(1)
+    return limiter
+
+
+def workload(body, batch: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(batch, 51) candidate poses around a standing pose, and the (51,) foreground pose."""
+    rng = np.random.default_rng(seed)
+    base = body.rest_pose()
+    truth = base.copy()
+    truth[3:] += rng.normal(0.0, 0.05, truth.shape[0] - 3)
+    poses = np.tile(base, (batch, 1))
+    poses[:, 3:] += rng.normal(0.0, 0.1, (batch, poses.shape[1] - 3))
+    poses[:, :3] += rng.normal(0.0, 30.0, (batch, 3))
+    return poses, truth
+
+
+def _time(fn, repeats: int, min_time: float = 0.0) -> tuple[float, float]:
+    """Median wall and thread-CPU seconds of ``fn()`` over ``repeats`` calls (at least min_time)."""
+    wall, cpu = [], []
+    t_start = time.perf_counter()
+    i = 0
+    while i < repeats or time.perf_counter() - t_start < min_time:
+        w0, c0 = time.perf_counter(), time.thread_time()
+        fn()
+        cpu.append(time.thread_time() - c0)
+        wall.append(time.perf_counter() - w0)
+        i += 1
+        if i >= 50 * repeats:
+            break
+    return statistics.median(wall), statistics.median(cpu)
+
+
+def _make(backend: str, rig, body):
+    if backend == "cv2":
+        from mocap_gym.rendering._reference import Cv2HullRenderer
+
+        return Cv2HullRenderer(rig, body)
+    from mocap_gym.rendering import make_renderer
+
+    return make_renderer(backend, rig, body, "parts")
+
+
+def run_perf(
+    backends: tuple[str, ...] = DEFAULT_BACKENDS,
+    repeats: int = 20,
+    quick: bool = False,
+    seed: int = 0,
+    pieces: bool = True,
+) -> tuple[list[Record], list[dict[str, Any]]]:
+    """Run the grid; returns the records and the fast backend's per-piece timings."""
+    from mocap_gym.body.mesh import load_body
+    from mocap_gym.cameras.default import default_rig
+    from mocap_gym.fitness.silhouette import Foreground
+    from mocap_gym.rendering.fast import FastRenderer
+
+    body = load_body("model")
+    records: list[Record] = []
+    piece_rows: list[dict[str, Any]] = []
+    sizes = SIZES[:1] if quick else SIZES
+    for width, height in sizes:
+        rig = default_rig(width, height)
+        fast = FastRenderer(rig, body)
+        for batch in BATCHES:
+            poses, truth = workload(body, batch, seed)
+            fg = Foreground(fast.render(truth[None])[0])
+            fg.row_prefix  # noqa: B018 - per-frame precomputation, outside the timing
+            for backend in backends:
+                rec = Record(backend, width, height, len(rig), batch, None, None)
+                try:
+                    r = fast if backend == "fast" else _make(backend, rig, body)
+                except (ImportError, OSError, RuntimeError, ValueError) as exc:
+                    rec.note = f"unavailable: {type(exc).__name__}: {exc}".splitlines()[0][:160]
+                    records.append(rec)
+                    continue
+                try:
+                    r.fitness(poses, fg)  # warm-up: compilation, GL start-up
+                    slow = backend in ("pyrender", "cv2")
+                    n_rep = max(3, repeats // (5 if slow else 1)) if not quick else 3
+                    wall, cpu = _time(
+                        lambda r=r, poses=poses, fg=fg: r.fitness(poses, fg),
+                        n_rep,
+                        0.0 if slow else 0.2,
+                    )
+                    rec.ms_per_eval = 1e3 * wall / batch
+                    rec.cpu_ms_per_eval = 1e3 * cpu / batch
+                    rec.evals_per_s = batch / wall
+                    rec.repeats = n_rep
+                finally:
+                    if r is not fast:
+                        r.close()
+                records.append(rec)
+            if pieces and "fast" in backends:
+                piece_rows.append(_pieces(fast, body, poses, fg, repeats, width, height, batch))
+    _speedups(records)
+    return records, piece_rows
+
+
+def _pieces(fast, body, poses, fg, repeats, width, height, batch) -> dict[str, Any]:
+    """Cumulative stage times of the fast kernel, ms per evaluation."""
+    from mocap_gym.rendering import _fast_kernels as K
+
+    row: dict[str, Any] = {"width": width, "height": height, "batch": batch}
+    row["numpy_fk"] = 1e3 * _time(lambda: body.forward(poses), repeats)[0] / batch
+    for name, stage in (
+        ("fk", K.STAGE_FK),
+        ("+pose_contour_project", K.STAGE_PROJECT),
+        ("+scan", K.STAGE_RASTER),
+        ("+merge_reduce", K.STAGE_ALL),
+    ):
+        fast.counts(poses, fg, _upto=stage)
+        row[name] = (
+            1e3 * _time(lambda s=stage: fast.counts(poses, fg, _upto=s), repeats, 0.1)[0] / batch
+        )
+    row["fitness_total"] = 1e3 * _time(lambda: fast.fitness(poses, fg), repeats, 0.1)[0] / batch
+    return row
+
+
+def _speedups(records: list[Record]) -> None:
+    ref = {
+        (r.backend, r.width, r.height, r.batch): r.ms_per_eval
+        for r in records
+        if r.ms_per_eval is not None
+    }
+    for r in records:
+        if r.ms_per_eval is None:
+            continue
+        for base, attr in (("pyrender", "speedup_vs_pyrender"), ("cv2", "speedup_vs_cv2")):
+            b = ref.get((base, r.width, r.height, r.batch))
+            if b is not None:
+                setattr(r, attr, b / r.ms_per_eval)
+
+
+def _fmt(x: float | None, spec: str) -> str:
+    return "—" if x is None else format(x, spec)
+
+
+def format_table(records: list[Record], piece_rows: list[dict[str, Any]]) -> str:
+    head = (
+        f"{'backend':<9} {'size':>8} {'cams':>4} {'batch':>5} {'ms/eval':>9} {'cpu ms':>8} "
+        f"{'evals/s':>9} {'vs pyrender':>11} {'vs cv2':>8}  note"
+    )
+    lines = [head, "-" * len(head)]
+    for r in records:
+        lines.append(
+            f"{r.backend:<9} {f'{r.width}x{r.height}':>8} {r.cameras:>4} {r.batch:>5} "
+            f"{_fmt(r.ms_per_eval, '9.4f')} {_fmt(r.cpu_ms_per_eval, '8.4f')} "
+            f"{_fmt(r.evals_per_s, '9.0f')} "
+            f"{_fmt(r.speedup_vs_pyrender, '10.0f') + 'x' if r.speedup_vs_pyrender else '—':>11} "
+            f"{_fmt(r.speedup_vs_cv2, '7.1f') + 'x' if r.speedup_vs_cv2 else '—':>8}  {r.note}"
+        )
+    if piece_rows:
+        keys = [
+            "numpy_fk",
+            "fk",
+            "+pose_contour_project",
+            "+scan",
+            "+merge_reduce",
+            "fitness_total",
+        ]
+        lines += ["", "fast backend, where the time goes (ms per evaluation, cumulative stages):"]
+        lines.append(f"{'size':>8} {'batch':>5} " + " ".join(f"{k:>21}" for k in keys))
+        for p in piece_rows:
+            lines.append(
+                f"{'{}x{}'.format(p['width'], p['height']):>8} {p['batch']:>5} "
+                + " ".join(f"{p[k]:21.4f}" for k in keys)
+            )
+        lines.append(
+            "(numpy_fk: the skeleton's numpy FK, for comparison; the kernel has its own. "
+            "fitness_total - merge_reduce = Python overhead and the fitness formula.)"
+        )
+    return "\n".join(lines)
+
+
+def register_perf(subparsers: Any) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "perf",
+        help="evaluations per second of the whole fitness, per backend (one core)",
+        description=__doc__.split("\n\n")[0],
+    )
+    p.add_argument(
+        "--backends",
+        default=",".join(DEFAULT_BACKENDS),
+        help=f"comma-separated backends (default {','.join(DEFAULT_BACKENDS)}; "
+        "'cv2' is the numpy/OpenCV baseline)",
+    )
+    p.add_argument("--repeats", type=int, default=20, help="timed calls per cell (default 20)")
+    p.add_argument("--quick", action="store_true", help="640x480 only, 3 repeats")
+    p.add_argument("--seed", type=int, default=0, help="workload seed (default 0)")
+    p.add_argument("--no-pieces", action="store_true", help="skip the per-stage breakdown")
+    p.add_argument("--json", metavar="FILE", help="write the records as a JSON list")
+    p.set_defaults(func=cmd_perf)
+    return p
+
+
+def cmd_perf(args: argparse.Namespace) -> int:
+    backends = tuple(b.strip() for b in args.backends.split(",") if b.strip())
+    if args.repeats < 1:
+        print(f"--repeats must be >= 1, got {args.repeats}", file=sys.stderr)
+        return 2
+    from mocap_gym.rendering import backends as registered
+
+    known = (*registered(), "cv2")
+    unknown = [b for b in backends if b not in known]
+    if unknown:
+        print(f"unknown backends {unknown}; available: {list(known)}", file=sys.stderr)
+        return 2
+    _limiter = limit_threads()
+    records, piece_rows = run_perf(
+        backends, repeats=args.repeats, quick=args.quick, seed=args.seed, pieces=not args.no_pieces
+    )
+    print(
+        f"mocap_gym perf: whole fitness (FK + posing + projection + raster + reduce), one core; "
+        f"{platform.processor() or platform.machine()}, python {platform.python_version()}, "
+        f"numpy {np.__version__}"
+    )
+    print(format_table(records, piece_rows))
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump([asdict(r) for r in records], fh, indent=1)
+        print(f"wrote {args.json}")
+    del _limiter
+    return 0
