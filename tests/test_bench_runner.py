@@ -323,3 +323,19 @@ def test_kill_9_of_the_driver_then_resume(reference: pd.DataFrame, tmp_path: Pat
     ref = rn.run_grid(grid, tmp_path / "ref", executor="serial", progress=False)
     assert ref.completed == 8
     pd.testing.assert_frame_equal(comparable(df), comparable(rn.load_results(tmp_path / "ref")))
+
+
+def dying_sequence():
+    os.kill(os.getpid(), signal.SIGKILL)  # a worker killed (OOM killer, segfault)
+
+
+@pytest.mark.slow
+def test_a_worker_killed_is_recorded_and_the_pool_restarts(tmp_path: Path) -> None:
+    grid = tiny_grid(sequences=["tiny", "test_bench_runner:dying_sequence"], algorithms=["apf"])
+    summary = rn.run_grid(grid, tmp_path, executor="process", workers=2, progress=False)
+    assert (summary.completed, summary.failed) == (2, 2)
+    df = rn.load_results(tmp_path)
+    bad = df[df["status"] == "failed"]
+    assert set(bad["sequence"]) == {"dying_sequence"}
+    assert bad["traceback"].str.contains("worker process died").all()
+    assert (df[df["status"] == "ok"]["sequence"] == "tiny").all()

@@ -320,7 +320,10 @@ def load_results(out: str | os.PathLike[str]) -> pd.DataFrame:
     files = sorted(p for p in (out / RUNS).glob("*.parquet") if not p.name.startswith("."))
     if not files:
         return pd.DataFrame({c: pd.Series(dtype=object) for c in COLUMNS})
-    df = pd.concat([pd.read_parquet(p) for p in files], ignore_index=True)
+    import pyarrow.dataset as pads
+
+    # one dataset scan: far faster than a read per file for the 12,960 runs of the paper grid
+    df = pads.dataset([str(p) for p in files], format="parquet").to_table().to_pandas()
     keys = ["algorithm", "options", "layout", "budget", "sequence", "seed", "frame"]
     return df.sort_values(keys, kind="stable").reset_index(drop=True)
 
@@ -435,7 +438,7 @@ def run_grid(
         )
         if not todo:
             summary = RunSummary(out, len(runs), skipped, 0, 0, 0.0, "none")
-            log.info(summary.message())
+            log.info(summary.message(), extra=_PER_RUN)
             return summary
         ex = (
             executor
@@ -487,7 +490,7 @@ def run_grid(
         summary = RunSummary(
             out, len(runs), skipped, completed, failed, time.perf_counter() - t_start, ex.describe()
         )
-        log.info(summary.message())
+        log.info(summary.message(), extra=_PER_RUN)  # the console gets it from the caller
         return summary
 
 
