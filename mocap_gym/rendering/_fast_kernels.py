@@ -182,11 +182,38 @@ def _scan_edge(ua, va, ub, vb, xlr, height):
 
 
 @njit(cache=True, nogil=True)
+def _project_scan_loop(M, points, p0, loop, nc, pu, pv, xlr, height, upto):
+    """Project the contour loop's vertices ``loop[:nc]`` (part-local) and scan its edges.
+
+    Returns the rows written (r0 > r1: none); with ``upto < 3`` only projects.
+    """
+    for i in range(nc):
+        q = p0 + loop[i]
+        pu[i], pv[i] = _project(M, points[q, 0], points[q, 1], points[q, 2])
+    pr0 = height
+    pr1 = -1
+    if upto < 3:
+        return pr0, pr1
+    ua = pu[nc - 1]
+    va = pv[nc - 1]
+    for i in range(nc):
+        ub = pu[i]
+        vb = pv[i]
+        r0, r1 = _scan_edge(ua, va, ub, vb, xlr, height)
+        if r0 <= r1:
+            pr0 = min(pr0, r0)
+            pr1 = max(pr1, r1)
+        ua = ub
+        va = vb
+    return pr0, pr1
+
+
+@njit(cache=True, nogil=True)
 def _camera_buckets(
     rot, pos, rest, Rv, Tv, fc, cc, alpha, kc, width, height, near,
     points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
     he_origin, he_dest, he_rot, he_tface, vert_he, start_cache,
-    A, b, t, front, cidx, xlr, bs, bc, upto,
+    A, b, t, front, cidx, pu, pv, xlr, bs, bc, upto,
 ):  # fmt: skip
     """Spans of every part of one candidate in one camera, bucketed per row.
 
@@ -291,29 +318,21 @@ def _camera_buckets(
             h = he_rot[h0 + h]
             if h == g0:
                 break
+        nc = 0
         if hs >= 0:
+            # the loop's vertices, in order, into cidx; projected and scanned afterwards
             start = best
-            q = p0 + start
-            u0, v0 = _project(M, points[q, 0], points[q, 1], points[q, 2])
-            ua, va = u0, v0
+            cidx[0] = start
+            nc = 1
             h = hs
             for _ in range(2 * n_pts):
                 g = _next_he(h)  # leaves the end point of h, in the same (front) face
                 nb = he_origin[h0 + g]
                 if nb == start:
-                    ub, vb = u0, v0
-                else:
-                    q = p0 + nb
-                    ub, vb = _project(M, points[q, 0], points[q, 1], points[q, 2])
-                if upto >= 3:
-                    r0, r1 = _scan_edge(ua, va, ub, vb, xlr, height)
-                    if r0 <= r1:
-                        pr0 = min(pr0, r0)
-                        pr1 = max(pr1, r1)
-                if nb == start:
                     ok = True
                     break
-                ua, va = ub, vb
+                cidx[nc] = nb
+                nc += 1
                 found = False
                 for _ in range(256):
                     if not front[he_tface[h0 + g]] > 0.0:
@@ -323,6 +342,8 @@ def _camera_buckets(
                 if not found:
                     break
                 h = g
+        if ok:
+            pr0, pr1 = _project_scan_loop(M, points, p0, cidx, nc, pu, pv, xlr, height, upto)
         if not ok:
             # degenerate geometry (no simple contour loop found): clear what the walk wrote
             # and scan every contour edge on its own
@@ -423,7 +444,9 @@ def _scratch(nj, height, max_p, max_f, max_e):
         np.empty(3),  # b
         np.empty(3),  # t
         np.empty(max_f),  # front: signed distances of the camera centre to the faces
-        np.empty(max_e, dtype=np.int64),  # cidx
+        np.empty(max_e, dtype=np.int64),  # cidx: contour loop / contour edges
+        np.empty(max_p + 1),  # pu: projected loop
+        np.empty(max_p + 1),  # pv
         np.full(2 * height, np.inf),  # xlr
         np.empty(height * nj, dtype=np.int64),  # bs: packed spans, nj per row
         np.zeros(height, dtype=np.int32),  # bc
@@ -445,7 +468,7 @@ def counts_kernel(
     """
     nj = frames.shape[0]
     nv = R.shape[0]
-    (rot, pos, m, loc, A, b, t, front, cidx, xlr, bs, bc) = _scratch(
+    (rot, pos, m, loc, A, b, t, front, cidx, pu, pv, xlr, bs, bc) = _scratch(
         nj, height, max_p, max_f, max_e
     )
     for n in range(poses.shape[0]):
@@ -459,7 +482,7 @@ def counts_kernel(
                 rot, pos, rest, R[v], T[v], fc[v], cc[v], alpha[v], kc[v], width, height, near,
                 points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
                 he_origin, he_dest, he_rot, he_tface, vert_he, start_cache[v],
-                A, b, t, front, cidx, xlr, bs, bc, upto,
+                A, b, t, front, cidx, pu, pv, xlr, bs, bc, upto,
             )  # fmt: skip
             if upto < 4:
                 for r in range(row0, row1 + 1):
@@ -481,7 +504,7 @@ def render_kernel(
     """masks (N, V, H, W) bool, zeroed by the caller <- the spans of :func:`counts_kernel`."""
     nj = frames.shape[0]
     nv = R.shape[0]
-    (rot, pos, m, loc, A, b, t, front, cidx, xlr, bs, bc) = _scratch(
+    (rot, pos, m, loc, A, b, t, front, cidx, pu, pv, xlr, bs, bc) = _scratch(
         nj, height, max_p, max_f, max_e
     )
     for n in range(poses.shape[0]):
@@ -491,7 +514,7 @@ def render_kernel(
                 rot, pos, rest, R[v], T[v], fc[v], cc[v], alpha[v], kc[v], width, height, near,
                 points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
                 he_origin, he_dest, he_rot, he_tface, vert_he, start_cache[v],
-                A, b, t, front, cidx, xlr, bs, bc, 4,
+                A, b, t, front, cidx, pu, pv, xlr, bs, bc, 4,
             )  # fmt: skip
             mv = masks[n, v]
             for r in range(row0, row1 + 1):
