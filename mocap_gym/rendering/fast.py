@@ -109,8 +109,8 @@ class FastRenderer(SilhouetteRenderer):
         tw_next = twin - twin % 3 + (twin % 3 + 1) % 3
         he_rot = tw_next.astype(np.int32)
         he_tface = (twin // 3).astype(np.int32)
-        #: per camera and part, the last start vertex of the contour walk (a cache: results do
-        #: not depend on it; not thread-safe, one renderer per thread)
+        #: per camera and part, the last start vertex of the contour walk: a cache only (any
+        #: valid vertex gives the same result), so concurrent calls from threads stay correct
         self._start_cache = np.zeros((n_cams, len(h.point_start) - 1), dtype=np.int64)
         self._geom = (
             h.points, h.point_start, *pl, h.face_start, h.edges, h.edge_start, h.spheres,
