@@ -21,9 +21,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mocap_gym.bench import cli
 from mocap_gym.bench import runner as rn
 from mocap_gym.bench import stats as st
+from mocap_gym.bench.__main__ import main as bench_main
 from mocap_gym.bench.executors import ProcessExecutor
 from mocap_gym.bench.grid import Grid, register_sequence, unregister_sequence
 
@@ -146,6 +146,12 @@ def test_finished_grid_does_nothing_and_says_so(reference: pd.DataFrame, tmp_pat
     assert again.nothing_to_do and "nothing to do" in again.message()
     assert {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").iterdir()} == stamps
     assert "nothing to do" in (tmp_path / "bench.log").read_text(encoding="utf-8")
+    # a folder written by other code is kept, with a warning in the log
+    meta = json.loads((tmp_path / "grid.json").read_text(encoding="utf-8"))
+    meta["code"] = {"mocap_gym": "0.0.1", "git": "0123abc"}
+    (tmp_path / "grid.json").write_text(json.dumps(meta), encoding="utf-8")
+    assert rn.run_grid(tiny_grid(), tmp_path, executor="serial", progress=False).nothing_to_do
+    assert "the code changed since" in (tmp_path / "bench.log").read_text(encoding="utf-8")
 
 
 def test_simulated_kill_loses_only_the_runs_in_flight(
@@ -257,21 +263,21 @@ def test_cli_run_report_list(
         "serial",
         "--no-progress",
     ]
-    assert cli.main(argv) == 0
+    assert bench_main(argv) == 0
     assert "4 ok, 0 failed" in capsys.readouterr().out
-    assert cli.main(argv) == 0
+    assert bench_main(argv) == 0
     assert "nothing to do" in capsys.readouterr().out
-    assert cli.main(["run", "--resume", "--out", str(out), "--dry-run"]) == 0
+    assert bench_main(["run", "--resume", "--out", str(out), "--dry-run"]) == 0
     assert "4 runs; 4 already in" in capsys.readouterr().out
-    assert cli.main(["report", str(out)]) == 0
+    assert bench_main(["report", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "## Friedman" in printed and f"report: {out / 'report' / 'report.md'}" in printed
     assert (out / "report" / "report.md").is_file()
-    assert cli.main(["list"]) == 0
+    assert bench_main(["list"]) == 0
     printed = capsys.readouterr().out
     assert "quick" in printed and "cmaes" in printed and "options:" in printed
     # bad input: exit status 2, a clear message, nothing run
-    assert cli.main(["run", "--preset", "nope", "--out", str(tmp_path / "x")]) == 2
+    assert bench_main(["run", "--preset", "nope", "--out", str(tmp_path / "x")]) == 2
     assert "unknown preset 'nope'" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
 
@@ -279,20 +285,20 @@ def test_cli_run_report_list(
 @pytest.mark.parametrize("sub", ["run", "report", "list"])
 def test_every_subcommand_has_help(sub: str, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as e:
-        cli.main([sub, "--help"])
+        bench_main([sub, "--help"])
     assert e.value.code == 0
     assert "usage:" in capsys.readouterr().out
 
 
 def test_kill_9_of_the_driver_then_resume(reference: pd.DataFrame, tmp_path: Path) -> None:
-    """A real SIGKILL of `python -m mocap_gym.bench.cli run` mid-grid, then `run --resume`."""
+    """A real SIGKILL of `python -m mocap_gym.bench run` mid-grid, then `run --resume`."""
     grid = tiny_grid(sequences=["test_bench_runner:tiny_sequence"], seeds=4, budgets=[200])
     config, out = _config(tmp_path, grid), tmp_path / "res"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), *sys.path])}
     cmd = [
         sys.executable,
         "-m",
-        "mocap_gym.bench.cli",
+        "mocap_gym.bench",
         "run",
         "--config",
         str(config),
@@ -314,7 +320,7 @@ def test_kill_9_of_the_driver_then_resume(reference: pd.DataFrame, tmp_path: Pat
     assert 1 <= len(kept) <= 8
     # resume in this process (the same code path as the command line)
     assert (
-        cli.main(["run", "--resume", "--out", str(out), "--executor", "serial", "--no-progress"])
+        bench_main(["run", "--resume", "--out", str(out), "--executor", "serial", "--no-progress"])
         == 0
     )
     df = rn.load_results(out)

@@ -37,7 +37,6 @@ from typing import Any
 __all__ = [
     "DEFAULT_OUT",
     "default_job",
-    "main",
     "register_list",
     "register_report",
     "register_run",
@@ -342,7 +341,7 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------------------
-# default job and a standalone entry point
+# default job
 # --------------------------------------------------------------------------------------------
 def default_job(out: Path = DEFAULT_OUT) -> int:
     """``run --preset quick --out ./mocap_gym_results`` then ``report`` it."""
@@ -359,24 +358,3 @@ def default_job(out: Path = DEFAULT_OUT) -> int:
         return status
     rep = cmd_report(argparse.Namespace(dir=out, report_dir=None, alpha=0.05, title=None))
     return status or rep
-
-
-def main(argv: list[str] | None = None) -> int:
-    """A standalone parser with the three subcommands (the package's __main__ adds more)."""
-    parser = argparse.ArgumentParser(
-        prog="python -m mocap_gym.bench",
-        description="Benchmark grids of the optimizer zoo on tracking (SPEC §7). "
-        "Without a subcommand: the quick preset into ./mocap_gym_results, then its report.",
-    )
-    sub = parser.add_subparsers(dest="command")
-    register_run(sub)
-    register_report(sub)
-    register_list(sub)
-    args = parser.parse_args(argv)
-    if args.command is None:
-        return default_job()
-    return int(args.func(args))
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -271,13 +271,44 @@ def check_results_dir(
     return meta
 
 
-def _write_grid_json(out: Path, grid: Grid) -> None:
+def code_version() -> dict[str, Any]:
+    """The code that computes results: package version and, in a git checkout, the commit
+    (``+dirty`` when mocap_gym/ or optimizers/ have uncommitted changes)."""
+    import subprocess
+
+    import mocap_gym
+
+    out: dict[str, Any] = {"mocap_gym": mocap_gym.__version__, "git": None}
+    root = Path(mocap_gym.__file__).resolve().parent.parent
+    try:
+        sha = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--", "mocap_gym", "optimizers"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return out  # not a git checkout (an installed package): the version says it all
+    out["git"] = sha + ("+dirty" if dirty else "")
+    return out
+
+
+def _write_grid_json(out: Path, grid: Grid, code: dict[str, Any]) -> None:
     import mocap_gym
 
     meta = {
         "format": _FORMAT_NAME,
         "version": FORMAT_VERSION,
         "mocap_gym": mocap_gym.__version__,
+        "code": code,
         "context": grid.context(),
         "grid": grid.to_dict(),
         "updated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -420,7 +451,17 @@ def run_grid(
         meta = read_grid_json(out)
         if meta is not None and meta.get("grid") != grid.to_dict():
             log.info("the grid differs from the one stored in %s; runs are matched by run id", out)
-        _write_grid_json(out, grid)
+        code = code_version()
+        if meta is not None and meta.get("code") not in (None, code):
+            log.warning(
+                "the code changed since %s was last written (%s there, %s here): finished runs "
+                "are kept, so the folder may mix results of both; use a new --out for a clean "
+                "comparison",
+                out,
+                meta.get("code"),
+                code,
+            )
+        _write_grid_json(out, grid, code)
         done = finished_runs(out)
         todo = [
             r for r in runs if r.run_id not in done or (retry_failed and done[r.run_id] == "failed")
@@ -452,7 +493,7 @@ def run_grid(
 
             bar = tqdm(total=len(todo), desc=f"grid {grid.name}", unit="run", smoothing=0.05)
         try:
-            log.info("executor: %s", ex.describe())
+            log.info("executor: %s; code: %s", ex.describe(), code)
             fn: Callable[[RunSpec], pd.DataFrame] = (
                 partial(execute_run, progress=progress) if ex.name == "serial" else execute_run
             )
