@@ -16,12 +16,13 @@ executor: every run is seeded from its coordinates (:mod:`mocap_gym.bench.grid`)
   pool is restarted for the rest.
 * ``dask``: a :class:`distributed.Client` on an in-process :class:`distributed.LocalCluster`
   (``workers`` worker processes of one thread each; ``processes=False`` runs them as threads of
-  this process) or on a running scheduler (``scheduler="tcp://HOST:PORT"``; the workers must
+  this process; its dashboard, on a free port, is linked in the log) or on a running scheduler (``scheduler="tcp://HOST:PORT"``; the workers must
   have this package installed).
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import traceback
@@ -178,6 +179,7 @@ class DaskExecutor(Executor):
         scheduler: str | None = None,
         processes: bool = True,
         window: int | None = None,
+        dashboard_address: str | None = ":0",
     ) -> None:
         try:
             from distributed import Client, LocalCluster
@@ -204,9 +206,11 @@ class DaskExecutor(Executor):
                 n_workers=self.workers,
                 threads_per_worker=1,
                 processes=processes,
-                dashboard_address=None,
+                dashboard_address=dashboard_address,  # ":0": any free port, never a clash
             )
             self.client = Client(self._cluster)
+        with contextlib.suppress(Exception):  # no dashboard (bokeh missing): no link
+            log.info("dask dashboard: %s", self.client.dashboard_link)
         self.window = int(window or 2 * self.workers)
 
     def describe(self) -> str:
