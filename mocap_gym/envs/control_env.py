@@ -119,6 +119,7 @@ class ControlEnv(gym.Env):
     | episode | str | "frame" | "frame" or "sequence" |
     | reward | str | "final" | "final" or "shaped" |
     | model_subject | str | "sequence" | tracking body (see Frame-v0) |
+    | blas_threads | int or None | 1 | limit this process's BLAS threads (None: leave alone) |
 
     ## Version History
     * v0: initial version.
@@ -139,7 +140,13 @@ class ControlEnv(gym.Env):
         episode: str = "frame",
         reward: str = "final",
         model_subject: str = "sequence",
+        blas_threads: int | None = 1,
     ) -> None:
+        if blas_threads is not None:
+            # the optimizers' matrices are tiny (CMA-ES: D×D); BLAS threads only slow them down
+            from threadpoolctl import threadpool_limits
+
+            threadpool_limits(limits=int(blas_threads), user_api="blas")
         if optimizer not in KNOBS:
             raise ValueError(
                 f"optimizer must be one of {sorted(KNOBS)} (those with knobs), got {optimizer!r}"

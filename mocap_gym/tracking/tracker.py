@@ -138,6 +138,7 @@ def track(
     divergence_mm: float = 250.0,
     divergence_frames: int = 5,
     progress: bool = False,
+    blas_threads: int | None = 1,
 ) -> TrackResult:
     """Track ``sequence`` with the zoo optimizer ``optimizer`` (a registry name, e.g. ``"cmaes"``).
 
@@ -145,9 +146,66 @@ def track(
     name ``"h-<name>"`` is short for ``<name>`` with ``hierarchy="paper"``. ``"psapf"`` takes its
     partitions from the hierarchy (the paper's six steps unless given) when its ``partitions``
     option is not set. The
-    other arguments are those of :class:`mocap_gym.envs.problem.Tracking`. Returns a
-    :class:`TrackResult`.
+    other arguments are those of :class:`mocap_gym.envs.problem.Tracking`. ``blas_threads``
+    limits BLAS threads while tracking (1 by default: the optimizers' matrices are tiny, e.g.
+    CMA-ES's 39×39 eigendecomposition, where threads cost up to 30× on a busy machine); None
+    leaves BLAS alone. Returns a :class:`TrackResult`.
     """
+    if blas_threads is None:
+        return _track(
+            sequence,
+            optimizer,
+            options,
+            layout=layout,
+            budget=budget,
+            hierarchy=hierarchy,
+            seed=seed,
+            backend=backend,
+            resolution=resolution,
+            model_subject=model_subject,
+            frames=frames,
+            divergence_mm=divergence_mm,
+            divergence_frames=divergence_frames,
+            progress=progress,
+        )
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=int(blas_threads), user_api="blas"):
+        return _track(
+            sequence,
+            optimizer,
+            options,
+            layout=layout,
+            budget=budget,
+            hierarchy=hierarchy,
+            seed=seed,
+            backend=backend,
+            resolution=resolution,
+            model_subject=model_subject,
+            frames=frames,
+            divergence_mm=divergence_mm,
+            divergence_frames=divergence_frames,
+            progress=progress,
+        )
+
+
+def _track(
+    sequence,
+    optimizer,
+    options,
+    *,
+    layout,
+    budget,
+    hierarchy,
+    seed,
+    backend,
+    resolution,
+    model_subject,
+    frames,
+    divergence_mm,
+    divergence_frames,
+    progress,
+) -> TrackResult:
     if isinstance(sequence, Tracking):
         tracking = sequence
     else:
