@@ -93,9 +93,7 @@ class Result:
     stop_reasons: dict[str, Any]
 
 
-def _as_box(
-    dim: int | None, lower: Any, upper: Any
-) -> tuple[np.ndarray, np.ndarray]:
+def _as_box(dim: int | None, lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
     """Resolve ``dim`` / ``lower`` / ``upper`` into two ``(D,)`` float64 arrays."""
     if lower is None and upper is None:
         if dim is None:
@@ -120,7 +118,9 @@ def _as_box(
         raise ValueError("lower and upper must be finite")
     if np.any(hi <= lo):
         bad = np.flatnonzero(hi <= lo)
-        raise ValueError(f"upper must be > lower in every dimension; not so at indices {bad.tolist()}")
+        raise ValueError(
+            f"upper must be > lower in every dimension; not so at indices {bad.tolist()}"
+        )
     return lo, hi
 
 
@@ -276,7 +276,9 @@ class Optimizer(abc.ABC):
             )
         x = np.asarray(self._ask(n), dtype=np.float64)
         if x.shape != (n, self.dim):
-            raise RuntimeError(f"{type(self).__name__}._ask returned {x.shape}, not {(n, self.dim)}")
+            raise RuntimeError(
+                f"{type(self).__name__}._ask returned {x.shape}, not {(n, self.dim)}"
+            )
         x = np.clip(x, self.lower, self.upper) + 0.0  # "+ 0.0" turns -0.0 into 0.0
         for row in x:
             self._pending.setdefault(row.tobytes(), []).append(self._next_ticket)

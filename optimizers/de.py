@@ -83,9 +83,11 @@ class _DEBase(GenerationalOptimizer):
         self.popsize = int(popsize)
         self.F = F
         self.CR = CR
-        self.spread0 = None if spread0 is None else np.broadcast_to(
-            np.asarray(spread0, dtype=np.float64), (self.dim,)
-        ).copy()
+        self.spread0 = (
+            None
+            if spread0 is None
+            else np.broadcast_to(np.asarray(spread0, dtype=np.float64), (self.dim,)).copy()
+        )
         self._pop: np.ndarray | None = None
         self._fit: np.ndarray | None = None
 
@@ -198,11 +200,20 @@ class DE(_DEBase):
         **kwargs: Any,
     ) -> None:
         super().__init__(dim, popsize=popsize, F=F, CR=CR, spread0=spread0, **kwargs)
-        for label, v in (("n_placing", n_placing), ("n_leading", n_leading),
-                         ("n_correcting", n_correcting)):
+        for label, v in (
+            ("n_placing", n_placing),
+            ("n_leading", n_leading),
+            ("n_correcting", n_correcting),
+        ):
             if int(v) != v or not 1 <= v <= self.popsize:
-                raise ValueError(f"{label} must be an int in [1, popsize={self.popsize}], got {v!r}")
-        self.n_placing, self.n_leading, self.n_correcting = int(n_placing), int(n_leading), int(n_correcting)
+                raise ValueError(
+                    f"{label} must be an int in [1, popsize={self.popsize}], got {v!r}"
+                )
+        self.n_placing, self.n_leading, self.n_correcting = (
+            int(n_placing),
+            int(n_leading),
+            int(n_correcting),
+        )
         if not alpha_sigma >= 0:
             raise ValueError(f"alpha_sigma must be >= 0, got {alpha_sigma}")
         self.alpha_sigma = float(alpha_sigma)

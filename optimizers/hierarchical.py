@@ -139,7 +139,7 @@ class Hierarchical(Optimizer):
         return self.step + (1 if self.inner is not None else 0)
 
     def _uncommitted(self) -> int:
-        return int(sum(self._plan[self._first_open():]))
+        return int(sum(self._plan[self._first_open() :]))
 
     def set_split(self, weights: Sequence[float]) -> None:
         """Re-split the budget of the steps not yet started, proportionally to ``weights``."""
@@ -204,8 +204,11 @@ class Hierarchical(Optimizer):
                 continue
             b = self.blocks[self.step]
             self.inner = self._factory(
-                lower=self.lower[b], upper=self.upper[b], budget=self._plan[self.step],
-                rng=self._rng.spawn(1)[0], x0=self._current[b],
+                lower=self.lower[b],
+                upper=self.upper[b],
+                budget=self._plan[self.step],
+                rng=self._rng.spawn(1)[0],
+                x0=self._current[b],
             )
         return self.inner
 

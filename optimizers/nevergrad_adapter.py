@@ -49,8 +49,9 @@ def nevergrad_names() -> list[str]:
     """Names usable after ``ng:``: the registry keys and the configurable families."""
     import nevergrad as ng
 
-    fams = [n for n in dir(ng.families) if n[:1].isupper()
-            and isinstance(getattr(ng.families, n), type)]
+    fams = [
+        n for n in dir(ng.families) if n[:1].isupper() and isinstance(getattr(ng.families, n), type)
+    ]
     return sorted(set(ng.optimizers.registry) | set(fams))
 
 
@@ -117,13 +118,15 @@ class NevergradOptimizer(Optimizer):
         with _global_numpy_state_kept():  # ng.p.Array(lower=, upper=) touches np.random
             if takes_options:
                 factory = factory(**options)
-            param = ng.p.Array(init=np.array(self.x0), lower=np.array(self.lower),
-                               upper=np.array(self.upper))
+            param = ng.p.Array(
+                init=np.array(self.x0), lower=np.array(self.lower), upper=np.array(self.upper)
+            )
             if sigma is not None:
                 param.set_mutation(sigma=sigma * self.halfwidth)
             param.random_state = np.random.RandomState(seed)
-            self.ng_optimizer = factory(parametrization=param, budget=self.budget,
-                                        num_workers=self._batch)
+            self.ng_optimizer = factory(
+                parametrization=param, budget=self.budget, num_workers=self._batch
+            )
         self._candidates: dict[int, Any] = {}
 
     def _default_n(self) -> int:

@@ -86,9 +86,11 @@ class PSO(GenerationalOptimizer):
         self.delta_c = float(np.log(10.0 * self.w_max) / self.g_max)
         self.inertia = self.w_max
         self.inertia_history: list[float] = []
-        self.spread0 = None if spread0 is None else np.broadcast_to(
-            np.asarray(spread0, dtype=np.float64), (self.dim,)
-        ).copy()
+        self.spread0 = (
+            None
+            if spread0 is None
+            else np.broadcast_to(np.asarray(spread0, dtype=np.float64), (self.dim,)).copy()
+        )
         self._vmax = float(vmax) * (self.upper - self.lower)
         self._x: np.ndarray | None = None
         self._v: np.ndarray | None = None

@@ -81,7 +81,10 @@ def options_of(name: str) -> list[str] | None:
             if not inspect.isclass(factory) or not issubclass(factory, Optimizer):
                 return None
             continue
-        keyword = p.kind in (inspect.Parameter.KEYWORD_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+        keyword = p.kind in (
+            inspect.Parameter.KEYWORD_ONLY,
+            inspect.Parameter.POSITIONAL_OR_KEYWORD,
+        )
         if keyword and p.name not in (*_COMMON, "self", "optimizer"):
             accepted.append(p.name)
     return sorted(set(accepted))
@@ -110,7 +113,8 @@ def _resolve(name: str) -> tuple[Callable[..., Any], tuple[str, ...]]:
         extra: tuple[str, ...] = ()
         if takes_options:
             extra = tuple(
-                p for p in inspect.signature(fam.__init__).parameters
+                p
+                for p in inspect.signature(fam.__init__).parameters
                 if p not in ("self", "args", "kwargs")
             )
         return NevergradOptimizer, extra
@@ -163,8 +167,16 @@ def make(
         from optimizers.hierarchical import Hierarchical
 
         return Hierarchical(
-            name, hierarchy, dim, split=split, inner_options=options,
-            lower=lower, upper=upper, budget=budget, rng=rng, x0=x0,
+            name,
+            hierarchy,
+            dim,
+            split=split,
+            inner_options=options,
+            lower=lower,
+            upper=upper,
+            budget=budget,
+            rng=rng,
+            x0=x0,
         )
     if split is not None:
         raise ValueError("split= only goes with hierarchy=")

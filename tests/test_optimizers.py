@@ -248,9 +248,14 @@ CONVERGENCE = [OVERRIDE.get(c[0], c) for c in CASES if c[0] not in ("ng:PSO", "r
 
 
 def _median(case, fun) -> float:
-    return float(np.median([
-        optimizers.minimize(fun, build(case, dim=D, budget=BUDGET, rng=s)).fbest for s in SEEDS
-    ]))
+    return float(
+        np.median(
+            [
+                optimizers.minimize(fun, build(case, dim=D, budget=BUDGET, rng=s)).fbest
+                for s in SEEDS
+            ]
+        )
+    )
 
 
 @pytest.fixture(scope="module")
@@ -369,7 +374,9 @@ def test_hierarchical_with_a_callable_inner_and_entry_points(monkeypatch):
             return RandomSearch
 
     monkeypatch.setattr(reg, "_ENTRY_POINTS_LOADED", False)
-    monkeypatch.setattr(reg, "entry_points", lambda group: [EP()] if group == reg.ENTRY_POINT_GROUP else [])
+    monkeypatch.setattr(
+        reg, "entry_points", lambda group: [EP()] if group == reg.ENTRY_POINT_GROUP else []
+    )
     monkeypatch.setattr(reg, "_REGISTRY", dict(reg._REGISTRY))
     assert "third-party-random" in optimizers.names()
     assert optimizers.make("third-party-random", dim=2, budget=3).budget == 3

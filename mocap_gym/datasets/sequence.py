@@ -95,9 +95,7 @@ class ArraySequence(Sequence):
         masks = np.asarray(masks)
         t = masks.shape[0]
         if masks.ndim != 4 or masks.shape[1] != len(rig.cameras):
-            raise ValueError(
-                f"masks must be (T, V={len(rig.cameras)}, H, W), got {masks.shape}"
-            )
+            raise ValueError(f"masks must be (T, V={len(rig.cameras)}, H, W), got {masks.shape}")
         markers = np.asarray(markers, dtype=np.float64)
         if markers.shape[0] != t or markers.shape[1:] != (15, 3):
             raise ValueError(f"markers must be ({t}, 15, 3) mm, got {markers.shape}")
