@@ -10,8 +10,7 @@ from gymnasium import spaces
 
 from mocap_gym.body.layouts import PAPER_HIERARCHY
 from mocap_gym.datasets.sequence import Sequence
-from mocap_gym.envs.frame_env import resolve_sequence
-from mocap_gym.envs.problem import Tracking
+from mocap_gym.envs.episodes import SequenceEpisodes
 from mocap_gym.tracking.tracker import frame_rng, make_frame_optimizer
 
 #: knob name → (attribute on the optimizer, low, high). Values are natural units.
@@ -58,7 +57,7 @@ def _spread(opt) -> float:
     return 0.0
 
 
-class ControlEnv(gym.Env):
+class ControlEnv(SequenceEpisodes, gym.Env):
     """
     ## Description
     Dynamic algorithm configuration on markerless motion capture. The optimizer of the zoo runs
@@ -155,21 +154,18 @@ class ControlEnv(gym.Env):
             raise ValueError(f"episode must be 'frame' or 'sequence', got {episode!r}")
         if reward not in ("final", "shaped"):
             raise ValueError(f"reward must be 'final' or 'shaped', got {reward!r}")
-        seqs = sequences if isinstance(sequences, list | tuple) else [sequences]
-        if not seqs:
-            raise ValueError("sequences must name at least one sequence")
-        self._seq_specs = list(seqs)
         self.optimizer = optimizer
         self.options = dict(options or {})
         self.hierarchical = bool(hierarchical)
         self.budget = int(budget)
         self.episode = episode
         self.reward_mode = reward
-        self._tracking_args = dict(
-            layout=layout, backend=backend, resolution=resolution, model_subject=model_subject
+        self._init_sequences(
+            sequences,
+            dict(
+                layout=layout, backend=backend, resolution=resolution, model_subject=model_subject
+            ),
         )
-        self._trackings: dict[int, Tracking] = {}
-        self._seq_index = 0
         tracking = self._tracking(0)
         self.knobs = dict(KNOBS[optimizer])
         low = [lo for _, lo, _ in self.knobs.values()]
@@ -185,17 +181,6 @@ class ControlEnv(gym.Env):
         # validate the optimizer and options now
         self._new_optimizer(frame_rng(0, 0))
         self._done = True
-        self._last: tuple[int, int, np.ndarray] | None = None
-
-    def _tracking(self, i: int) -> Tracking:
-        if i not in self._trackings:
-            self._seq_specs[i] = resolve_sequence(self._seq_specs[i])
-            self._trackings[i] = Tracking(self._seq_specs[i], **self._tracking_args)
-        return self._trackings[i]
-
-    @property
-    def tracking(self) -> Tracking:
-        return self._tracking(self._seq_index)
 
     def _new_optimizer(self, rng):
         opts = dict(self.options)
@@ -234,50 +219,8 @@ class ControlEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = sorted(set(options) - {"sequence", "frame", "start_pose"})
-        if unknown:
-            raise ValueError(
-                f"unknown reset options {unknown}; expected sequence, frame, start_pose"
-            )
-        if "sequence" in options:
-            key = options["sequence"]
-            names = [s.name if isinstance(s, Sequence) else s for s in self._seq_specs]
-            i = (
-                int(key)
-                if isinstance(key, int | np.integer)
-                else (names.index(key) if key in names else -1)
-            )
-            if not 0 <= i < len(self._seq_specs):
-                raise ValueError(f"unknown sequence {key!r}; this env has {names}")
-            if i != self._seq_index:
-                self._last = None
-            self._seq_index = i
+        frame, start = self._choose_episode(options, advance=self.episode == "frame")
         seq = self.tracking.sequence
-        last = self._last
-        if "frame" in options:
-            frame = int(options["frame"])
-        elif (
-            self.episode == "frame"
-            and last
-            and last[0] == self._seq_index
-            and last[1] + 1 < len(seq)
-        ):
-            frame = last[1] + 1
-        else:
-            frame = 0
-        if not 0 <= frame < len(seq):
-            raise ValueError(f"frame {frame} out of range for {seq.name!r} ({len(seq)} frames)")
-        if options.get("start_pose") is not None:
-            start = np.asarray(options["start_pose"], dtype=np.float64)
-        elif last and last[0] == self._seq_index and last[1] == frame - 1:
-            start = last[2]
-        elif frame == 0:
-            start = seq.initial_pose
-        elif seq.poses is not None:
-            start = seq.poses[frame - 1]
-        else:
-            raise ValueError(f"no start pose for frame {frame}: pass options['start_pose']")
         self._start_frame(frame, start)
         self._done = False
         self._errors: list[float] = []

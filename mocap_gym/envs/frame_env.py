@@ -9,7 +9,8 @@ import numpy as np
 from gymnasium import spaces
 
 from mocap_gym.datasets.sequence import Sequence
-from mocap_gym.envs.problem import FrameProblem, Tracking
+from mocap_gym.envs.episodes import SequenceEpisodes
+from mocap_gym.envs.problem import FrameProblem
 
 OBSERVATION_KEYS = (
     "best_x",
@@ -23,18 +24,7 @@ OBSERVATION_KEYS = (
 DEFAULT_OBSERVATION = ("best_x", "best_fitness", "budget_left")
 
 
-def resolve_sequence(seq: str | Sequence) -> Sequence:
-    """A :class:`Sequence` from itself or from a suite name such as ``"builtin-small/S1_walking"``."""
-    if isinstance(seq, Sequence):
-        return seq
-    if isinstance(seq, str):
-        from mocap_gym.datasets.suites import get_sequence
-
-        return get_sequence(seq)
-    raise ValueError(f"a sequence must be a Sequence or a suite name, got {type(seq).__name__}")
-
-
-class FrameEnv(gym.Env):
+class FrameEnv(SequenceEpisodes, gym.Env):
     """
     ## Description
     Markerless motion capture (Yeguas-Bolivar et al.): several calibrated cameras watch a person;
@@ -135,25 +125,22 @@ class FrameEnv(gym.Env):
             raise ValueError(
                 f"observation keys must be a non-empty subset of {OBSERVATION_KEYS}, got {observation}"
             )
-        seqs = sequences if isinstance(sequences, list | tuple) else [sequences]
-        if not seqs:
-            raise ValueError("sequences must name at least one sequence")
-        self._seq_specs = list(seqs)
         self.budget = int(budget)
         self.batch_size = int(batch_size)
-        self._tracking_args = dict(
-            layout=layout,
-            backend=backend,
-            resolution=resolution,
-            model_subject=model_subject,
-            rotation_radius=rotation_radius,
-            translation_radius=translation_radius,
+        self._init_sequences(
+            sequences,
+            dict(
+                layout=layout,
+                backend=backend,
+                resolution=resolution,
+                model_subject=model_subject,
+                rotation_radius=rotation_radius,
+                translation_radius=translation_radius,
+            ),
         )
         self.observation_keys = tuple(observation)
         self.recent = int(recent)
         self.mask_size = (int(mask_size[0]), int(mask_size[1]))
-        self._trackings: dict[int, Tracking] = {}
-        self._seq_index = 0
         tracking = self._tracking(0)
         d = tracking.layout.dim
         self.dim = d
@@ -173,31 +160,9 @@ class FrameEnv(gym.Env):
         }
         self.observation_space = spaces.Dict({k: all_spaces[k] for k in self.observation_keys})
         self.problem: FrameProblem | None = None
-        self._last: tuple[int, int, np.ndarray] | None = None  # (seq index, frame, best pose)
         self._truncated = True
 
     # -- helpers -----------------------------------------------------------------------------
-    def _tracking(self, i: int) -> Tracking:
-        if i not in self._trackings:
-            seq = resolve_sequence(self._seq_specs[i])
-            self._seq_specs[i] = seq
-            self._trackings[i] = Tracking(seq, **self._tracking_args)
-        return self._trackings[i]
-
-    def _seq_lookup(self, key: Any) -> int:
-        if isinstance(key, int | np.integer):
-            if not 0 <= int(key) < len(self._seq_specs):
-                raise ValueError(f"sequence index {key} out of range 0..{len(self._seq_specs) - 1}")
-            return int(key)
-        names = [s.name if isinstance(s, Sequence) else s for s in self._seq_specs]
-        if key not in names:
-            raise ValueError(f"unknown sequence {key!r}; this env has {names}")
-        return names.index(key)
-
-    @property
-    def tracking(self) -> Tracking:
-        return self._tracking(self._seq_index)
-
     def _obs(self) -> dict[str, np.ndarray]:
         p = self.problem
         assert p is not None
@@ -246,40 +211,8 @@ class FrameEnv(gym.Env):
     # -- Gymnasium API -------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = sorted(set(options) - {"sequence", "frame", "start_pose"})
-        if unknown:
-            raise ValueError(
-                f"unknown reset options {unknown}; expected sequence, frame, start_pose"
-            )
-        if "sequence" in options:
-            i = self._seq_lookup(options["sequence"])
-            if i != self._seq_index:
-                self._last = None
-            self._seq_index = i
+        frame, start = self._choose_episode(options)
         tracking = self.tracking
-        seq = tracking.sequence
-        last = self._last
-        if "frame" in options:
-            frame = int(options["frame"])
-        elif last is not None and last[0] == self._seq_index and last[1] + 1 < len(seq):
-            frame = last[1] + 1
-        else:
-            frame = 0
-        if not 0 <= frame < len(seq):
-            raise ValueError(f"frame {frame} out of range for {seq.name!r} ({len(seq)} frames)")
-        if options.get("start_pose") is not None:
-            start = np.asarray(options["start_pose"], dtype=np.float64)
-        elif last is not None and last[0] == self._seq_index and last[1] == frame - 1:
-            start = last[2]
-        elif frame == 0:
-            start = seq.initial_pose
-        elif seq.poses is not None:
-            start = seq.poses[frame - 1]
-        else:
-            raise ValueError(
-                f"no start pose for frame {frame} of {seq.name!r}: pass options['start_pose']"
-            )
         self.problem = tracking.problem(frame, start, self.budget)
         self._recent_x = np.zeros((self.recent, self.dim))
         self._recent_f = np.ones(self.recent)

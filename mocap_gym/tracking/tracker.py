@@ -20,6 +20,7 @@ frames in a row) is *reported* in :attr:`TrackResult.diverged_at`; tracking goes
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -151,42 +152,20 @@ def track(
     CMA-ES's 39×39 eigendecomposition, where threads cost up to 30× on a busy machine); None
     leaves BLAS alone. Returns a :class:`TrackResult`.
     """
-    if blas_threads is None:
-        return _track(
-            sequence,
-            optimizer,
-            options,
-            layout=layout,
-            budget=budget,
-            hierarchy=hierarchy,
-            seed=seed,
-            backend=backend,
-            resolution=resolution,
-            model_subject=model_subject,
-            frames=frames,
-            divergence_mm=divergence_mm,
-            divergence_frames=divergence_frames,
-            progress=progress,
-        )
     from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(limits=int(blas_threads), user_api="blas"):
+    limit = (
+        contextlib.nullcontext()
+        if blas_threads is None
+        else threadpool_limits(limits=int(blas_threads), user_api="blas")
+    )
+    with limit:
         return _track(
-            sequence,
-            optimizer,
-            options,
-            layout=layout,
-            budget=budget,
-            hierarchy=hierarchy,
-            seed=seed,
-            backend=backend,
-            resolution=resolution,
-            model_subject=model_subject,
-            frames=frames,
-            divergence_mm=divergence_mm,
-            divergence_frames=divergence_frames,
+            sequence, optimizer, options, layout=layout, budget=budget, hierarchy=hierarchy,
+            seed=seed, backend=backend, resolution=resolution, model_subject=model_subject,
+            frames=frames, divergence_mm=divergence_mm, divergence_frames=divergence_frames,
             progress=progress,
-        )
+        )  # fmt: skip
 
 
 def _track(
