@@ -88,15 +88,15 @@ class Tracking:
             else:
                 import cv2
 
-                w, h = self.resolution
-                masks = self.sequence.masks(t).astype(np.uint8)
+                # area averaging when shrinking (a pixel is foreground if half of it is),
+                # nearest neighbour when enlarging
+                interp = (
+                    cv2.INTER_AREA if self.resolution[0] < self.native[0] else cv2.INTER_NEAREST
+                )
+                masks = self.sequence.masks(t).astype(np.uint8) * 255
                 fg = Foreground(
-                    np.stack([cv2.resize(m, (w, h), interpolation=cv2.INTER_AREA) for m in masks])
-                    >= 1
-                    if w < self.native[0]
-                    else np.stack(
-                        [cv2.resize(m, (w, h), interpolation=cv2.INTER_NEAREST) for m in masks]
-                    )
+                    np.stack([cv2.resize(m, self.resolution, interpolation=interp) for m in masks])
+                    >= 128
                 )
             self._fg[t] = fg
         return self._fg[t]
@@ -139,7 +139,7 @@ class FrameProblem:
         self.tracking.sequence._check_frame(self.frame)
         self.fg = self.tracking.foreground(self.frame)
         # reference value, not counted in the budget
-        self.start_fitness = float(self._fitness(self.start_pose[None])[0])
+        self.start_fitness = float(self.fitness_of(self.start_pose[None])[0])
 
     @property
     def dim(self) -> int:
@@ -170,7 +170,8 @@ class FrameProblem:
             )
         return np.clip(x, -1.0, 1.0)
 
-    def _fitness(self, full: np.ndarray) -> np.ndarray:
+    def fitness_of(self, full: np.ndarray) -> np.ndarray:
+        """Fitness (N,) of full poses (N, 51), outside the budget (diagnostics, references)."""
         c = self.tracking.renderer.counts(full, self.fg)
         return fitness_from_counts(c[..., 0], c[..., 1], self.fg.area).mean(axis=1)
 
@@ -181,7 +182,7 @@ class FrameProblem:
             raise BudgetExhausted(
                 f"asked for {len(x)} evaluations with {self.remaining} left of {self.budget}"
             )
-        f = self._fitness(self.to_full(x)) if len(x) else np.zeros(0)
+        f = self.fitness_of(self.to_full(x)) if len(x) else np.zeros(0)
         self.evaluations += len(x)
         if len(f):
             i = int(np.argmin(f))

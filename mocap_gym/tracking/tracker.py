@@ -256,7 +256,7 @@ def _track(
         x_est = np.clip(np.asarray(opt.recommend(), dtype=np.float64), -1.0, 1.0)
         estimate = problem.to_full(x_est[None])[0]
         out["wall"][i] = time.perf_counter() - t0
-        out["fitness"][i] = problem._fitness(estimate[None])[0]  # diagnostic, outside the budget
+        out["fitness"][i] = problem.fitness_of(estimate[None])[0]  # diagnostic, outside the budget
         out["best"][i] = problem.best_fitness
         out["error"][i] = problem.error_mm(estimate)
         evals[i] = problem.evaluations
