@@ -185,3 +185,15 @@ def test_layouts(toy_sequence, layout):
     assert env.action_space.shape == (5, int(layout))
     env.reset(seed=0)
     env.step(env.action_space.sample())
+
+
+def test_resolution_option(toy_sequence):
+    env = FrameEnv(sequences=toy_sequence, budget=5, batch_size=5, resolution=(80, 60))
+    _, info = env.reset(seed=0, options={"frame": 0})
+    fg = env.tracking.foreground(0)
+    assert fg.shape == (4, 60, 80)
+    native = toy_sequence.foreground(0).area
+    assert np.allclose(fg.area * 4, native, rtol=0.15)  # a quarter of the pixels
+    assert info["start_fitness"] < 0.2  # the true pose still fits at the lower resolution
+    with pytest.raises(ValueError, match="resolution"):
+        FrameEnv(sequences=toy_sequence, resolution=(0, 60))
