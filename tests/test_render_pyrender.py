@@ -244,8 +244,9 @@ def triangles_raster(uv: np.ndarray, faces: np.ndarray, width: int, height: int)
 def test_silhouette_centroid_near_projected_body_centroid(rig, body, poses, skinned_masks):
     """The skinned silhouette vs its projected triangles (the camera model, distortion included).
 
-    The triangles are a few pixels long, so drawing them straight between distorted vertices is
-    exact to a small fraction of a pixel: what remains is the warp's nearest-pixel sampling.
+    Pre-distorted vertices with straight edges between them are exactly these triangles (their
+    sagitta through the lens is below 0.002 px): what remains is rasteriser precision and the
+    tie rule on pixel centres that fall on an edge (measured IoU >= 0.9994, centroids 0.025 px).
     """
     faces = np.asarray(body.faces)
     for n in (0, 1):
@@ -253,9 +254,23 @@ def test_silhouette_centroid_near_projected_body_centroid(rig, body, poses, skin
         for v, cam in enumerate(rig):
             ref = triangles_raster(uv[v], faces, cam.width, cam.height)
             got = skinned_masks[n, v]
-            assert iou(got, ref) > 0.96
-            # the nearest-pixel warp shifts edges by up to 0.5 px, coherently over a region
-            assert np.abs(centroid(got) - centroid(ref)).max() < 0.6, (n, v)
+            assert iou(got, ref) > 0.998, (n, v)
+            assert np.abs(centroid(got) - centroid(ref)).max() < 0.1, (n, v)
+
+
+def test_skinned_triangles_are_small_on_the_default_rig(rig, body, poses):
+    """Why the skinned mesh needs no subdivision: its edges are short, their sagitta tiny."""
+    f = np.asarray(body.faces)
+    e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), 1), axis=0)
+    verts = body.skin(poses[:4])
+    uv = rig.project(verts)  # (N, V, P, 2)
+    a, b = uv[:, :, e[:, 0]], uv[:, :, e[:, 1]]
+    mid = rig.project(0.5 * (verts[:, e[:, 0]] + verts[:, e[:, 1]]))
+    length = np.linalg.norm(b - a, axis=-1)
+    d = (b - a) / np.maximum(length[..., None], 1e-9)
+    sagitta = np.abs(d[..., 0] * (mid - a)[..., 1] - d[..., 1] * (mid - a)[..., 0])
+    assert np.median(length) < 1.5 and length.max() < 15, (np.median(length), length.max())
+    assert sagitta.max() < 0.005, sagitta.max()
 
 
 def test_mask_bounding_box_matches_projected_vertices(rig, body, poses, skinned_masks):
@@ -298,39 +313,98 @@ def distorted_parts_reference(body, rig: CameraRig, pose: np.ndarray) -> np.ndar
     return out
 
 
-def test_distortion_warp_follows_point_projection(body):
-    """Strong barrel distortion, body off-centre: the warp must move the mask as projection does."""
+@pytest.fixture(scope="module")
+def strong_case(body):
+    """Strong barrel distortion, body off the optical axes: rigs, pose, exact reference."""
     base = pinhole(default_rig())
     strong = CameraRig(tuple(c.replace(kc=[-0.35, 0.12, 0.001, -0.001, 0.0]) for c in base))
     pose = body.rest_pose().copy()
     pose[:2] = (900.0, -700.0)  # off the optical axes, where distortion is large
+    return base, strong, pose, distorted_parts_reference(body, strong, pose)
+
+
+def test_distortion_follows_point_projection(body, strong_case):
+    """Pre-distorted geometry is exact at supersample=1 (measured IoU >= 0.9999, 0.013 px)."""
+    base, strong, pose, ref = strong_case
     with PyrenderRenderer(base, body, "parts") as r:
         straight = r.render(pose)[0]
     with PyrenderRenderer(strong, body, "parts") as r:
-        warped = r.render(pose)[0]
-    with PyrenderRenderer(strong, body, "parts", supersample=3) as r:
-        fine = r.render(pose)[0]
-    ref = distorted_parts_reference(body, strong, pose)
-    moved = [np.abs(centroid(a) - centroid(b)).max() for a, b in zip(warped, straight, strict=True)]
+        got = r.render(pose)[0]
+    moved = [np.abs(centroid(a) - centroid(b)).max() for a, b in zip(got, straight, strict=True)]
     assert max(moved) > 5.0, moved  # the test is sensitive: distortion moves the body pixels
     assert iou(straight, ref).mean() < 0.85
+    scores = iou(got, ref)
+    assert scores.min() > 0.998, scores
+    for v in range(len(strong)):
+        assert np.abs(centroid(got[v]) - centroid(ref[v])).max() < 0.05
+    _, joints = body.forward(pose[None])
+    ij = np.rint(strong.project(joints[0])).astype(int)  # (V, 16, 2)
+    vv = np.arange(len(strong))[:, None]
+    assert got[vv, ij[..., 1], ij[..., 0]].mean() > 0.99
+
+
+def test_default_rig_masks_match_exact_reference(body, rig, poses, parts_masks):
+    """Default rig (mild barrel distortion), supersample=1: measured IoU >= 0.9997."""
+    for n in range(3):
+        scores = iou(parts_masks[n], distorted_parts_reference(body, rig, poses[n]))
+        assert scores.min() > 0.998, (n, scores)
+
+
+def test_distortion_warp_is_the_coarser_method(body, strong_case):
+    """distortion="warp" (kept for comparison): nearest-pixel warp, up to 0.5/s px off."""
+    _, strong, pose, ref = strong_case
+    with PyrenderRenderer(strong, body, "parts", distortion="warp") as r:
+        warped = r.render(pose)[0]
+    with PyrenderRenderer(strong, body, "parts", distortion="warp", supersample=3) as r:
+        fine = r.render(pose)[0]
     s1, s3 = iou(warped, ref), iou(fine, ref)
-    # Nearest-pixel warp: up to half a pixel (s=1) or a sixth (s=3) at the boundary, unbiased.
-    assert s1.min() > 0.965 and s1.mean() > 0.97, s1
+    assert s1.min() > 0.965 and s1.mean() > 0.97, s1  # measured 0.971-0.982
     assert s3.min() > 0.99 and s3.mean() > s1.mean(), (s1, s3)
     for v in range(len(strong)):
         assert np.abs(centroid(warped[v]) - centroid(ref[v])).max() < 0.5
         assert np.abs(centroid(fine[v]) - centroid(ref[v])).max() < 0.2
-    _, joints = body.forward(pose[None])
-    ij = np.rint(strong.project(joints[0])).astype(int)  # (V, 16, 2)
-    vv = np.arange(len(strong))[:, None]
-    assert warped[vv, ij[..., 1], ij[..., 0]].mean() > 0.99
 
 
-def test_supersampling_converges(rig, body, parts_masks, poses):
+def test_hulls_are_refined_for_a_close_subject(body):
+    """A subject ~1.9 m from a camera: finer hull levels are chosen per pose, still exact."""
+    rig = CameraRig(tuple(c.replace(kc=[-0.35, 0.12, 0.001, -0.001, 0.0]) for c in default_rig()))
+    pose = body.rest_pose().copy()
+    pose[:2] = rig[0].center[:2] / np.linalg.norm(rig[0].center[:2]) * 2600.0
+    with PyrenderRenderer(rig, body, "parts") as r:
+        got = r.render(pose)[0]
+        levels = [len(h) - 1 for h in r._hulls]
+    assert max(levels) >= 2, levels  # level 1 is what the rig's distance asks for
+    scores = iou(got, distorted_parts_reference(body, rig, pose))
+    assert scores.min() > 0.998, scores
+
+
+def test_subdivision_is_conforming_and_bounded(body):
+    from mocap_gym.rendering.pyrender_backend import _subdivide
+
+    pm = body.parts_model
+    for j in (0, 10):
+        p, f = _subdivide(pm.points[j], pm.faces[j], 20.0)
+        e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+        assert np.linalg.norm(p[e[:, 0]] - p[e[:, 1]], axis=1).max() <= 20.0
+        # closed and consistently wound: every directed edge once, its reverse once
+        assert len({tuple(x) for x in e}) == len(e)
+        assert {tuple(x) for x in e} == {tuple(x) for x in e[:, ::-1]}
+
+        # the same surface: same area, every new point on the hull
+        def area(pts, faces):
+            t = pts[faces]
+            return np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum()
+
+        assert area(p, f) == pytest.approx(area(np.asarray(pm.points[j]), pm.faces[j]), rel=1e-9)
+
+
+def test_supersampling_keeps_exact_masks(rig, body, parts_masks, poses):
+    """Masks are centre samples at any scale: supersample=3 changes them only at ties."""
     with PyrenderRenderer(rig, body, "parts", supersample=3) as r:
         fine = r.render(poses[:2])
-    assert iou(fine, parts_masks[:2]).mean() > 0.98
+        rgb, depth = r.render_color(poses[:2])
+    assert iou(fine, parts_masks[:2]).min() > 0.999  # measured >= 0.9997
+    assert rgb.shape == (2, V_DEFAULT, 480, 640, 3) and ((depth > 0) == fine).mean() > 0.999
 
 
 # ---------------------------------------------------------------- colour and depth
@@ -370,7 +444,11 @@ def test_render_color(geometry, rig, body, poses, parts_renderer, skinned_render
 
 
 def test_fast_backend_matches_pyrender(rig, body, poses, parts_masks, record_property):
-    """THE KEY TEST: mean silhouette IoU fast vs pyrender, tracking model, >= 0.98."""
+    """THE KEY TEST: silhouette IoU fast vs pyrender, tracking model, distorted default rig.
+
+    Measured: mean 0.9992, per camera >= 0.9991, min 0.9984 (pyrender vs the exact per-ray
+    reference 0.9999: what remains is the fast backend's own approximation).
+    """
     try:
         from mocap_gym.rendering.fast import FastRenderer
     except ImportError as exc:
@@ -381,9 +459,9 @@ def test_fast_backend_matches_pyrender(rig, body, poses, parts_masks, record_pro
         f"\nIoU fast vs pyrender (parts), per camera: {scores.mean(0).round(4)}, mean {scores.mean():.4f}"
     )
     record_property("iou_fast_vs_pyrender", float(scores.mean()))
-    assert scores.mean() >= 0.98
-    assert np.all(scores.mean(axis=0) >= 0.98), scores.mean(axis=0)
-    assert scores.min() > 0.95
+    assert scores.mean() >= 0.997
+    assert np.all(scores.mean(axis=0) >= 0.995), scores.mean(axis=0)
+    assert scores.min() > 0.99
 
 
 def test_tracking_model_fidelity(parts_masks, skinned_masks, record_property):
@@ -415,6 +493,10 @@ def test_bad_arguments_raise(rig, body):
         PyrenderRenderer(rig, body, "capsules")
     with pytest.raises(ValueError, match="supersample"):
         PyrenderRenderer(rig, body, "parts", supersample=2)
+    with pytest.raises(ValueError, match="distortion"):
+        PyrenderRenderer(rig, body, "parts", distortion="remap")
+    with pytest.raises(ValueError, match="max_edge_px"):
+        PyrenderRenderer(rig, body, "parts", max_edge_px=0)
     with pytest.raises(ValueError, match="znear"):
         PyrenderRenderer(rig, body, "parts", znear=0.0)
     folded = CameraRig(tuple(c.replace(kc=[-1.5, 0, 0, 0, 0]) for c in rig))

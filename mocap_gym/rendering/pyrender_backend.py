@@ -25,20 +25,38 @@ model and docs/rendering.md for measurements):
 * **Skew.** ``IntrinsicsCamera`` has none; :class:`_SkewIntrinsicsCamera` adds the term
   ``P[0, 1] = -2·fx·alpha_c / width`` to its projection matrix, which makes
   ``u = fx·(x + alpha_c·y) + cx`` exact.
-* **Lens distortion.** A rasteriser draws straight edges straight, so distortion cannot be put
-  into the projection. Each camera with ``kc ≠ 0`` is rendered as its undistorted pinhole
-  (same ``fc``, ``alpha_c``) on a canvas padded to cover every ray of the distorted image, and
-  the result is warped with ``cv2.remap``: every output pixel centre is mapped once, at
-  construction, through the inverse distortion (Bouguet's fixed-point iteration, checked to
-  1e-3 px by re-projecting) to the pinhole image, and takes the nearest pinhole pixel. Geometry is
-  exact (curved edges come out curved); the only error is that nearest-neighbour sampling, at
-  most half a pinhole pixel at silhouette boundaries. ``supersample=s`` (odd) renders the pinhole
-  at s-times the resolution and shrinks that to 0.5/s pixel. Measured on the default rig (mild
-  barrel distortion, 640x480, tracking model, 8 poses), mean IoU against ``supersample=7``:
-  0.989 at s=1 (95 ms per 4-camera pose on llvmpipe), 0.994 at s=3 (0.5 s), 0.996 at s=5
-  (2.3 s). Cameras without distortion are drawn 1:1 at s=1, exactly. Pre-distorting the
-  vertices instead would bend nothing between them (wrong for large triangles such as the
-  hull faces).
+* **Lens distortion** (``distortion="geometry"``, the default). A rasteriser draws straight
+  edges straight, so the distortion cannot go into the projection matrix; it goes into the
+  geometry instead. Per camera with ``kc ≠ 0`` every vertex is taken to camera coordinates
+  ``(x, y, z)``, its normalised coordinates ``(x/z, y/z)`` are distorted by the camera model
+  (Bouguet) to ``(xd, yd)``, and the vertex is drawn at ``(xd·z, yd·z, z)`` (mapped back to the
+  world frame) through the undistorted pinhole (same ``fc``, ``cc``, ``alpha_c``): the pinhole
+  projection of the moved vertex is the distorted projection of the original, and its depth is
+  unchanged. Exact at vertices; between them GL draws straight edges where the lens bends them,
+  which is off by the edge's sagitta (∝ length²): below 0.002 px for the skinned mesh's triangles
+  (median 0.7 px, longest 10 px on the default rig), so it is drawn as is. The tracking model's
+  hull faces are long (up to ~80 px), so for distorted cameras every hull is subdivided in its
+  rest coordinates (edge midpoints, conforming: no T-junctions) until each edge is shorter than a
+  length chosen from the rig (``max_edge_px`` at the cameras' distance to the origin less 1.5 m);
+  per pose, a part whose projected edges (those that can reach the image) are still longer than
+  ``max_edge_px`` in some camera is drawn at the next finer level (halved length, computed once
+  and kept; at most :data:`MAX_LEVEL` levels). Masks are then exact to the rasteriser's own
+  precision at ``supersample=1`` (see docs/rendering.md for the numbers). Vertices at or behind
+  the near plane (``z <= znear``) are left undistorted: GL clips them there as before, so a
+  triangle crossing the near plane is exact only at its vertices in front of it. The polynomial
+  lens model folds back on itself far outside the field of view; beyond a radius just outside
+  the image (``_View.r_lim``, where it is still one-to-one) a vertex is placed along its ray's
+  distorted direction, scaled radially (continuous, monotonic, and outside the image), so
+  geometry far outside the view cannot fold into it. ``supersample=s`` (odd) draws the canvas at
+  s-times the resolution; masks and depth take the sample at each pixel centre (identical to
+  s=1), colour is area-averaged (anti-aliasing on top of the 4x multisampling).
+* **The image warp** (``distortion="warp"``, the earlier method, kept for comparison): each
+  distorted camera is rendered as its undistorted pinhole on a canvas padded to cover every ray
+  of the image, and warped with ``cv2.remap`` (nearest): every output pixel centre is mapped
+  once, at construction, through the inverse distortion (checked to 1e-3 px by re-projecting).
+  The nearest-neighbour sampling shifts boundaries by up to half a canvas pixel, coherently over
+  a region (mean IoU 0.989 against ``supersample=7`` on the default rig); ``supersample=s``
+  shrinks that to 0.5/s px at s² the cost.
 
 pyrender has no batching: every candidate and camera is one GL draw (~13 ms at 640x480 on
 llvmpipe), so the loop over candidates in :meth:`render` is inherent. Use the fast backend for
@@ -77,6 +95,12 @@ LIGHT_DIRECTION = (0.35, 0.45, -0.82)
 #: Largest re-projection error (px) accepted when inverting a camera's distortion.
 MAX_UNDISTORT_ERROR = 1e-3
 _SKIN_CHUNK = 64  # poses skinned at once (13k vertices each)
+#: How lens distortion is drawn: pre-distorted vertices (exact) or the pinhole image warped.
+DISTORTIONS = ("geometry", "warp")
+#: Default bound on the projected edge length (px) of the hulls drawn through distorted cameras.
+MAX_EDGE_PX = 8.0
+#: Finest subdivision level of a hull (each level halves the edge bound).
+MAX_LEVEL = 6
 
 
 @cache
@@ -119,18 +143,156 @@ class _View:
 
     camera: Camera
     node: Any  # pyrender camera node
-    # For a pinhole camera drawn 1:1, the image is the canvas's top-left corner (maps None);
-    # otherwise cv2.remap maps in fixed point (CV_16SC2 + CV_16UC1), nearest neighbour.
+    # distortion="warp": cv2.remap maps in fixed point (CV_16SC2 + CV_16UC1), nearest neighbour;
+    # None where the canvas is the image itself (at scale s: see to_image).
     map1: np.ndarray | None
     map2: np.ndarray | None
+    scale: int = 1
+    # distortion="geometry" on a camera with kc != 0: vertices are pre-distorted, exactly up to
+    # the normalised radius r_lim (just outside the image), radially extended beyond it.
+    predistort: bool = False
+    r_lim: float = math.inf
 
-    def to_image(self, canvas: np.ndarray) -> np.ndarray:
-        """Canvas (Hc, Wc[, C]) → image (H, W[, C]), same dtype."""
-        if self.map1 is None:
-            return canvas[: self.camera.height, : self.camera.width]
-        return cv2.remap(
-            canvas, self.map1, self.map2, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT
+    def to_image(self, canvas: np.ndarray, area: bool = False) -> np.ndarray:
+        """Canvas (Hc, Wc[, C]) → image (H, W[, C]), same dtype.
+
+        ``area``: average each pixel's s x s block (colour) rather than take its centre sample.
+        """
+        H, W, s = self.camera.height, self.camera.width, self.scale
+        if self.map1 is not None:
+            return cv2.remap(
+                canvas, self.map1, self.map2, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT
+            )
+        if s == 1:
+            return canvas[:H, :W]
+        if area:
+            return cv2.resize(canvas[: H * s, : W * s], (W, H), interpolation=cv2.INTER_AREA)
+        return np.ascontiguousarray(canvas[s // 2 : H * s : s, s // 2 : W * s : s])
+
+    def predistorted(self, points: np.ndarray, znear: float) -> tuple[np.ndarray, np.ndarray]:
+        """World points (M, 3) mm → where to draw them (M, 3) world mm, and their pixels (M, 2).
+
+        A point at camera coordinates ``(x, y, z)``, ``z > znear``, is moved to ``(xd·z, yd·z, z)``
+        with ``(xd, yd)`` the distorted ``(x/z, y/z)``: the pinhole projection of the result is
+        the camera model's projection of the point. Points at ``z <= znear`` stay where they are
+        (GL clips them); their pixels are ``nan``.
+        """
+        c = self.camera
+        xc = points @ c.R.T + c.T
+        z = xc[:, 2]
+        front = z > znear
+        zs = np.where(front, z, 1.0)
+        x, y = xc[:, 0] / zs, xc[:, 1] / zs
+        r = np.hypot(x, y)
+        with np.errstate(divide="ignore"):
+            shrink = np.where(r > self.r_lim, self.r_lim / r, 1.0)
+        xd, yd = distort_project(
+            x * shrink, y * shrink, np.ones_like(x), np.ones(2), np.zeros(2), np.asarray(0.0), c.kc
         )
+        xd, yd = xd / shrink, yd / shrink
+        moved = np.where(front[:, None], np.stack([xd * zs, yd * zs, z], axis=1), xc)
+        u = c.fc[0] * (xd + c.alpha_c * yd) + c.cc[0]
+        v = c.fc[1] * yd + c.cc[1]
+        uv = np.where(front[:, None], np.stack([u, v], axis=1), np.nan)
+        return (moved - c.T) @ c.R, uv
+
+
+def _distortion_radius(cam: Camera, uv: tuple[np.ndarray, np.ndarray]) -> float:
+    """A normalised radius just outside the image up to which the lens model is one-to-one.
+
+    ``uv``: the pinhole coordinates of the image's pixel centres (:func:`_pinhole_coords`). The
+    circle of that radius must map outside the image (pixel centres), and the radial factor
+    ``r·(1 + k1 r² + k2 r⁴ + k3 r⁶)`` must increase up to it.
+    """
+    u, v = uv
+    y = (v - cam.cc[1]) / cam.fc[1]
+    x = (u - cam.cc[0]) / cam.fc[0] - cam.alpha_c * y
+    r_img = float(np.hypot(x, y).max())
+    k1, k2, _, _, k3 = cam.kc
+    theta = np.linspace(0.0, 2.0 * np.pi, 1441)
+    for factor in (1.25, 1.1, 1.02):
+        r = r_img * factor
+        rr = np.linspace(0.0, r, 2001) ** 2
+        if (1.0 + rr * (3.0 * k1 + rr * (5.0 * k2 + rr * 7.0 * k3))).min() <= 0.0:
+            continue
+        ud, vd = distort_project(
+            r * np.cos(theta), r * np.sin(theta), np.ones_like(theta), cam.fc, cam.cc,
+            np.asarray(cam.alpha_c), cam.kc,
+        )  # fmt: skip
+        eps = 1e-3
+        out = (ud < -eps) | (ud > cam.width - 1 + eps) | (vd < -eps) | (vd > cam.height - 1 + eps)
+        if out.all():
+            return r
+    raise ValueError(
+        f"camera {cam.name!r}: the lens distortion kc={cam.kc.tolist()} folds over just outside "
+        f"the image (normalised radius {r_img:.3g}); the model is not a real lens's"
+    )
+
+
+def _edges(faces: np.ndarray) -> np.ndarray:
+    """Unique undirected edges (E, 2) of triangles (F, 3)."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    return np.unique(np.sort(e, axis=1), axis=0)
+
+
+def _subdivide(
+    points: np.ndarray, faces: np.ndarray, max_len: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Split every edge longer than ``max_len`` at its midpoint until none is (same surface).
+
+    Conforming: a split edge is split in both its triangles, which become 2, 3 or 4 triangles
+    (1, 2 or 3 split edges), so there are no T-junctions (no cracks). Winding is kept.
+    """
+    P = np.asarray(points, dtype=np.float64)
+    F = np.asarray(faces, dtype=np.int64)
+    for _ in range(64):
+        key = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2), axis=2).reshape(-1, 2)
+        uniq, inv = np.unique(key, axis=0, return_inverse=True)
+        long = np.linalg.norm(P[uniq[:, 0]] - P[uniq[:, 1]], axis=1) > max_len
+        if not long.any():
+            return P, F
+        mid = np.full(len(uniq), -1, dtype=np.int64)
+        mid[long] = len(P) + np.arange(int(long.sum()))
+        P = np.concatenate([P, 0.5 * (P[uniq[long, 0]] + P[uniq[long, 1]])])
+        M = mid[inv.reshape(-1)].reshape(-1, 3)  # midpoint of edge k = (v_k, v_k+1), or -1
+        split = M >= 0
+        count = split.sum(axis=1)
+        # rotate each face so that one split edge is edge 0, or the one unsplit edge is edge 2
+        shift = np.zeros(len(F), dtype=np.int64)
+        shift[count == 1] = np.argmax(split[count == 1], axis=1)
+        shift[count == 2] = (np.argmin(split[count == 2], axis=1) + 1) % 3
+        idx = (shift[:, None] + np.arange(3)) % 3
+        F, M = np.take_along_axis(F, idx, axis=1), np.take_along_axis(M, idx, axis=1)
+        a, b, c = F.T
+        m0, m1, m2 = M.T
+        new = [F[count == 0]]
+        s = count == 1
+        new += [np.stack([a, m0, c], 1)[s], np.stack([m0, b, c], 1)[s]]
+        s = count == 2
+        short = np.linalg.norm(P[a] - P[np.maximum(m1, 0)], axis=1) <= np.linalg.norm(
+            P[np.maximum(m0, 0)] - P[c], axis=1
+        )
+        t = s & short  # the quad a, m0, m1, c cut along a-m1, else along m0-c
+        new += [
+            np.stack([m0, b, m1], 1)[s],
+            np.stack([a, m0, m1], 1)[t],
+            np.stack([a, m1, c], 1)[t],
+        ]
+        t = s & ~short
+        new += [np.stack([a, m0, c], 1)[t], np.stack([m0, m1, c], 1)[t]]
+        s = count == 3
+        new += [np.stack(f, 1)[s] for f in ((a, m0, m2), (m0, b, m1), (m2, m1, c), (m0, m1, m2))]
+        F = np.concatenate(new)
+    raise RuntimeError("hull subdivision did not converge")  # pragma: no cover
+
+
+@dataclass
+class _Hull:
+    """One tracking-model part at one subdivision level, in rest-pose world coordinates."""
+
+    points: np.ndarray  # (P, 3) mm
+    faces: np.ndarray  # (F, 3)
+    edges: np.ndarray  # (E, 2)
 
 
 def _pinhole_coords(cam: Camera) -> tuple[np.ndarray, np.ndarray] | None:
@@ -165,21 +327,26 @@ class PyrenderRenderer(SilhouetteRenderer):
     """Silhouettes and colour images through pyrender (OpenGL: EGL or OSMesa), exact.
 
     Arguments
-    =============== ===================== ======== ===============================================
-    parameter       type                  default  meaning
-    =============== ===================== ======== ===============================================
-    ``rig``         CameraRig                      cameras (one image size for all)
-    ``body``        BodyModel                      the subject (``load_body(...)``)
-    ``geometry``    str                   skinned  ``"skinned"`` (LBS mesh) or ``"parts"`` (hulls)
-    ``supersample`` int                   1        pinhole canvas scale (1, 3, 5, 7) for
-                                                   distorted cameras (see the module docstring)
-    ``znear``       float                 50.0     near clipping plane, mm
-    ``zfar``        float                 50000.0  far clipping plane, mm
-    ``color``       (4,) float            SKIN     base colour (linear RGBA) of the material
-    ``light``       float                 3.0      directional light intensity (along
-                                                   :data:`LIGHT_DIRECTION`)
-    ``ambient``     float                 0.35     ambient light (grey level)
-    =============== ===================== ======== ===============================================
+    ================ ===================== ======== ==============================================
+    parameter        type                  default  meaning
+    ================ ===================== ======== ==============================================
+    ``rig``          CameraRig                      cameras (one image size for all)
+    ``body``         BodyModel                      the subject (``load_body(...)``)
+    ``geometry``     str                   skinned  ``"skinned"`` (LBS mesh) or ``"parts"`` (hulls)
+    ``supersample``  int                   1        canvas scale (1, 3, 5, 7): colour is
+                                                    area-averaged; masks exact at 1 already (see
+                                                    the module docstring)
+    ``distortion``   str                   geometry ``"geometry"`` (pre-distorted vertices,
+                                                    exact) or ``"warp"`` (warped pinhole image)
+    ``max_edge_px``  float                 8.0      longest projected hull edge (px) drawn
+                                                    straight through a distorted camera
+    ``znear``        float                 50.0     near clipping plane, mm
+    ``zfar``         float                 50000.0  far clipping plane, mm
+    ``color``        (4,) float            SKIN     base colour (linear RGBA) of the material
+    ``light``        float                 3.0      directional light intensity (along
+                                                    :data:`LIGHT_DIRECTION`)
+    ``ambient``      float                 0.35     ambient light (grey level)
+    ================ ===================== ======== ==============================================
 
     Shapes: ``full_poses`` (N, 51) float64 (mm, radians) → masks (N, V, H, W) bool;
     ``render_color`` → rgb (N, V, H, W, 3) uint8 and depth (N, V, H, W) float32 mm.
@@ -195,6 +362,8 @@ class PyrenderRenderer(SilhouetteRenderer):
         geometry: str = "skinned",
         *,
         supersample: int = 1,
+        distortion: str = "geometry",
+        max_edge_px: float = MAX_EDGE_PX,
         znear: float = 50.0,
         zfar: float = 50_000.0,
         color: tuple[float, float, float, float] = SKIN_RGBA,
@@ -205,24 +374,33 @@ class PyrenderRenderer(SilhouetteRenderer):
         if isinstance(supersample, bool) or not isinstance(supersample, (int, np.integer)):
             raise ValueError(f"supersample must be a positive integer, got {supersample!r}")
         if supersample not in (1, 3, 5, 7):
-            # Odd only: with an even factor every image pixel centre of an undistorted region maps
-            # half-way between two canvas samples, and rounding the tie biases edges by 0.5/s px.
+            # Odd only: pixel centres are then canvas pixel centres; with an even factor every
+            # image pixel centre falls half-way between two canvas samples.
             raise ValueError(f"supersample must be 1, 3, 5 or 7 (odd), got {supersample}")
+        if distortion not in DISTORTIONS:
+            raise ValueError(f"distortion must be one of {DISTORTIONS}, got {distortion!r}")
+        if not (isinstance(max_edge_px, (int, float)) and 0 < max_edge_px < math.inf):
+            raise ValueError(f"max_edge_px must be a positive number, got {max_edge_px!r}")
         if not (0 < znear < zfar and math.isfinite(zfar)):
             raise ValueError(f"need 0 < znear < zfar < inf (mm), got znear={znear}, zfar={zfar}")
         self.supersample = int(supersample)
+        self.distortion = distortion
+        self.max_edge_px = float(max_edge_px)
+        self.znear = float(znear)
         self._closed = False
         self._gl: Any = None
         pyrender = import_pyrender()
         self._pyrender = pyrender
         _, H, W = self.image_shape  # validates one image size
+        warp = distortion == "warp"
 
-        # --- the canvas: every camera's undistorted pinhole, padded to cover its image's rays
+        # --- the canvas: the image at scale s, or (warp) every camera's undistorted pinhole,
+        # padded to cover its image's rays. _pinhole_coords also rejects folding calibrations.
         s = self.supersample
         coords = [_pinhole_coords(c) for c in rig.cameras]
         pads, need_w, need_h = [], W, H
         for uv in coords:
-            if uv is None:
+            if uv is None or not warp:
                 pads.append((0, 0))
                 continue
             u, v = uv
@@ -253,7 +431,7 @@ class PyrenderRenderer(SilhouetteRenderer):
             pose[:3, :3] = c.R.T @ _CV_TO_GL
             pose[:3, 3] = c.center
             node = self._scene.add(gl_cam, pose=pose, name=f"camera {c.name}")
-            if uv is None and s == 1:
+            if not warp or (uv is None and s == 1):
                 m1 = m2 = None
             else:
                 if uv is None:
@@ -264,7 +442,10 @@ class PyrenderRenderer(SilhouetteRenderer):
                 m1, m2 = cv2.convertMaps(
                     mu.astype(np.float32), mv.astype(np.float32), cv2.CV_16SC2, nninterpolation=True
                 )
-            self._views.append(_View(c, node, m1, m2))
+            view = _View(c, node, m1, m2, scale=s)
+            if not warp and uv is not None:
+                view.predistort, view.r_lim = True, _distortion_radius(c, uv)
+            self._views.append(view)
         self._scene.add(
             pyrender.DirectionalLight(color=np.ones(3), intensity=float(light)),
             pose=_look_along(np.array(LIGHT_DIRECTION)),
@@ -276,8 +457,14 @@ class PyrenderRenderer(SilhouetteRenderer):
             roughnessFactor=0.8,
         )
         self._body_nodes: list[Any] = []
+        self._shown: Any = None  # the mesh tuple the body node holds now
         if geometry == "parts":
-            self._build_parts()
+            pm = body.parts_model
+            faces = [np.asarray(f, dtype=np.int64) for f in pm.faces]
+            # level 0: the hulls as they are (pinhole cameras); 1..MAX_LEVEL for distorted ones
+            self._hulls = [[_Hull(np.asarray(p, np.float64), f, _edges(f))]
+                           for p, f in zip(pm.points, faces, strict=True)]  # fmt: skip
+            self._hull_edge_mm = self._first_edge_mm()
         else:
             faces = np.asarray(body.faces, dtype=np.int64)
             self._faces = faces.astype(np.uint32)
@@ -291,59 +478,137 @@ class PyrenderRenderer(SilhouetteRenderer):
         self._gl = shared_offscreen(self, *self.canvas_size)
 
     # ------------------------------------------------------------------ geometry
-    def _build_parts(self) -> None:
-        """One node per part holding its hull in rest-pose world coordinates (flat normals)."""
-        import trimesh
+    def _first_edge_mm(self) -> float:
+        """Hull edge bound (mm) of subdivision level 1: ``max_edge_px`` at the nearest depth
+        expected (each distorted camera's distance to the world origin less 1.5 m)."""
+        cams = [v.camera for v in self._views if v.predistort]
+        if not cams:
+            return math.inf
+        depth = min(max(float(np.linalg.norm(c.center)) - 1500.0, 300.0) for c in cams)
+        return self.max_edge_px * depth / max(float(c.fc.max()) for c in cams)
 
-        pm = self.body.parts_model
-        for j in range(N_JOINTS):
-            tm = trimesh.Trimesh(pm.points[j], pm.faces[j], process=False)
-            mesh = self._pyrender.Mesh.from_trimesh(tm, material=self._material, smooth=False)
-            self._body_nodes.append(self._scene.add(mesh, name=f"part {j}"))
+    def _hull(self, j: int, level: int) -> _Hull:
+        """Part ``j`` at subdivision ``level`` (computed once, from the level above)."""
+        levels = self._hulls[j]
+        while len(levels) <= level:
+            k = len(levels)
+            p, f = _subdivide(
+                levels[-1].points, levels[-1].faces, self._hull_edge_mm / 2 ** (k - 1)
+            )
+            levels.append(_Hull(p, f, _edges(f)))
+        return levels[level]
 
-    def _pose_parts(self, rot: np.ndarray, pos: np.ndarray) -> None:
-        """Set the part nodes to one pose's FK: x ↦ R_j x + (p_j - R_j rest_j)."""
+    def _posed_hulls(self, rot: np.ndarray, pos: np.ndarray, levels: list[int]):
+        """World points (M, 3), faces (F, 3) and edges (E, 2) of all parts at ``levels``, with
+        each part's first edge index (for per-part reductions)."""
         rest = self.body.skeleton.rest_joints
-        for j, node in enumerate(self._body_nodes):
-            m = np.eye(4)
-            m[:3, :3] = rot[j]
-            m[:3, 3] = pos[j] - rot[j] @ rest[j]
-            self._scene.set_pose(node, m)
+        pts, faces, edges, first, n_pts, n_edges = [], [], [], [], 0, 0
+        for j, level in enumerate(levels):
+            h = self._hull(j, level)
+            pts.append(h.points @ rot[j].T + (pos[j] - rot[j] @ rest[j]))
+            faces.append(h.faces + n_pts)
+            edges.append(h.edges + n_pts)
+            first.append(n_edges)
+            n_pts += len(h.points)
+            n_edges += len(h.edges)
+        return np.concatenate(pts), np.concatenate(faces), np.concatenate(edges), np.array(first)
 
-    def _set_skinned(self, vertices: np.ndarray, normals: bool) -> None:
-        """Replace the body node by a mesh of one pose's vertices (V, 3) mm."""
-        pyrender = self._pyrender
-        for node in self._body_nodes:
-            self._scene.remove_node(node)
-        vn = None
-        if normals:
-            tri = vertices[self._faces]
-            fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-            vn = self._vertex_faces @ fn
-            vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
-        prim = pyrender.Primitive(
-            positions=vertices.astype(np.float32),
-            normals=None if vn is None else vn.astype(np.float32),
-            indices=self._faces,
-            material=self._material,
-        )
-        self._body_nodes = [self._scene.add(pyrender.Mesh([prim]), name="skinned body")]
+    def _too_long(self, uv: np.ndarray, edges: np.ndarray, first: np.ndarray, view: _View):
+        """Per part (bool): has it a projected edge longer than ``max_edge_px`` that can reach
+        the image? (Edges with an end at or behind the near plane do not count: nan pixels.)"""
+        a = uv[edges[:, 0]]
+        d = uv[edges[:, 1]] - a
+        with np.errstate(invalid="ignore"):
+            idx = np.flatnonzero(np.hypot(d[:, 0], d[:, 1]) > self.max_edge_px)
+        a, d = a[idx], d[idx]
+        lo, hi = a + np.minimum(d, 0.0), a + np.maximum(d, 0.0)
+        c = view.camera
+        seen = (hi[:, 0] > -1.0) & (lo[:, 0] < c.width) & (hi[:, 1] > -1.0) & (lo[:, 1] < c.height)
+        bad = np.zeros(len(edges), dtype=bool)
+        bad[idx[seen]] = True
+        return np.logical_or.reduceat(bad, first)
 
-    def _poses(self, full_poses: np.ndarray, normals: bool):
-        """Yield once per pose, after the scene holds that pose's geometry."""
+    def _meshes(self, full_poses: np.ndarray, normals: bool):
+        """Yield per pose the mesh each view draws: (positions, faces, normals or None), world.
+
+        Views without pre-distortion share one tuple (the body node is then not re-uploaded).
+        """
         poses = check_full_poses(full_poses)
+        distorted = [v for v in self._views if v.predistort]
         for start in range(0, len(poses), _SKIN_CHUNK):  # chunks bound the skinning memory
             chunk = poses[start : start + _SKIN_CHUNK]
             if self.geometry == "parts":
                 rot, pos = self.body.forward(chunk)
                 for n in range(len(chunk)):
-                    self._pose_parts(rot[n], pos[n])
-                    yield
+                    plain = self._flat(*self._posed_hulls(rot[n], pos[n], [0] * N_JOINTS)[:2],
+                                       normals)  # fmt: skip
+                    fine: dict[int, tuple] = {}
+                    if distorted:
+                        levels = [1] * N_JOINTS
+                        while True:
+                            pw, faces, edges, first = self._posed_hulls(rot[n], pos[n], levels)
+                            moved = [v.predistorted(pw, self.znear) for v in distorted]
+                            too_long = [
+                                self._too_long(uv, edges, first, v)
+                                for (_, uv), v in zip(moved, distorted, strict=True)
+                            ]
+                            coarse = np.any(too_long, axis=0) & (np.array(levels) < MAX_LEVEL)
+                            if not coarse.any():
+                                break
+                            levels = [lv + int(c) for lv, c in zip(levels, coarse, strict=True)]
+                        for (p, _), v in zip(moved, distorted, strict=True):
+                            fine[id(v)] = self._flat(p, faces, normals, world=pw)
+                    yield [fine.get(id(v), plain) for v in self._views]
             else:
                 verts = self.body.skin(chunk)
                 for n in range(len(chunk)):
-                    self._set_skinned(verts[n], normals)
-                    yield
+                    vn = self._vertex_normals(verts[n]) if normals else None
+                    plain = (verts[n], self._faces, vn)
+                    yield [
+                        (v.predistorted(verts[n], self.znear)[0], self._faces, vn)
+                        if v.predistort else plain
+                        for v in self._views
+                    ]  # fmt: skip
+
+    @staticmethod
+    def _flat(points, faces, normals: bool, world=None):
+        """Hull mesh for drawing: indexed (masks), or unshared vertices with face normals
+        (colour, flat shading); normals from the undistorted ``world`` points when given."""
+        if not normals:
+            return points, faces.astype(np.uint32), None
+        src = (points if world is None else world)[faces]
+        fn = np.cross(src[:, 1] - src[:, 0], src[:, 2] - src[:, 0])
+        fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-12)
+        n_tri = len(faces)
+        return (
+            points[faces].reshape(-1, 3),
+            np.arange(3 * n_tri, dtype=np.uint32).reshape(-1, 3),
+            np.repeat(fn, 3, axis=0),
+        )
+
+    def _vertex_normals(self, vertices: np.ndarray) -> np.ndarray:
+        tri = vertices[self._faces]
+        fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        vn = self._vertex_faces @ fn
+        vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
+        return vn
+
+    def _show(self, mesh: tuple) -> None:
+        """Make the body node hold ``mesh`` = (positions, faces, normals or None), world mm."""
+        if mesh is self._shown:
+            return
+        pyrender = self._pyrender
+        for node in self._body_nodes:
+            self._scene.remove_node(node)
+        positions, faces, vn = mesh
+        prim = pyrender.Primitive(
+            positions=positions.astype(np.float32),
+            normals=None if vn is None else vn.astype(np.float32),
+            indices=faces,
+            material=self._material,
+        )
+        self._body_nodes = [self._scene.add(pyrender.Mesh([prim]), name="body")]
+        self._shown = mesh
 
     def _check_open(self) -> None:
         if self._closed:
@@ -365,9 +630,10 @@ class PyrenderRenderer(SilhouetteRenderer):
         flags = self._pyrender.RenderFlags.SEG
         with render_lock:
             r = self._offscreen()
-            for n, _ in enumerate(self._poses(poses, normals=False)):
-                seg = {node: (255, 255, 255) for node in self._body_nodes}
+            for n, meshes in enumerate(self._meshes(poses, normals=False)):
                 for v, view in enumerate(self._views):
+                    self._show(meshes[v])
+                    seg = {node: (255, 255, 255) for node in self._body_nodes}
                     self._scene.main_camera_node = view.node
                     color, _ = r.render(self._scene, flags=flags, seg_node_map=seg)
                     out[n, v] = view.to_image(np.ascontiguousarray(color[..., 0])) != 0
@@ -377,9 +643,9 @@ class PyrenderRenderer(SilhouetteRenderer):
         """Shaded colour images and depth of full poses (N, 51) (mm, radians).
 
         Returns ``rgb`` (N, V, H, W, 3) uint8 (sRGB, black background, multisampled edges) and
-        ``depth`` (N, V, H, W) float32: camera-frame z in mm, 0 where no body is seen. Both are
-        warped through each camera's distortion like the masks; ``depth > 0`` is the body's
-        silhouette for compositing.
+        ``depth`` (N, V, H, W) float32: camera-frame z in mm, 0 where no body is seen. Both go
+        through each camera's distortion like the masks; ``depth > 0`` is the body's silhouette
+        for compositing.
         """
         self._check_open()
         poses = check_full_poses(full_poses)
@@ -389,11 +655,12 @@ class PyrenderRenderer(SilhouetteRenderer):
         flags = self._pyrender.RenderFlags.NONE
         with render_lock:
             r = self._offscreen()
-            for n, _ in enumerate(self._poses(poses, normals=True)):
+            for n, meshes in enumerate(self._meshes(poses, normals=True)):
                 for v, view in enumerate(self._views):
+                    self._show(meshes[v])
                     self._scene.main_camera_node = view.node
                     color, z = r.render(self._scene, flags=flags)
-                    rgb[n, v] = view.to_image(np.ascontiguousarray(color[..., :3]))
+                    rgb[n, v] = view.to_image(np.ascontiguousarray(color[..., :3]), area=True)
                     depth[n, v] = view.to_image(np.ascontiguousarray(z, dtype=np.float32))
         return rgb, depth
 
@@ -422,5 +689,6 @@ class PyrenderRenderer(SilhouetteRenderer):
         V, H, W = self.image_shape
         return (
             f"PyrenderRenderer(geometry={self.geometry!r}, cameras={V}, {W}x{H}, "
-            f"canvas={self.canvas_size[0]}x{self.canvas_size[1]}, supersample={self.supersample})"
+            f"canvas={self.canvas_size[0]}x{self.canvas_size[1]}, supersample={self.supersample}, "
+            f"distortion={self.distortion!r})"
         )
