@@ -115,10 +115,16 @@ def test_silhouettes_cover_the_projected_markers(recorded):
 
 
 def test_ideal_silhouette_matches_the_pyrender_backend(recorded):
-    """Same camera model as the reference renderer: where nothing occludes, the same pixels."""
+    """Same camera model as the reference renderer: where nothing occludes, the same pixels.
+
+    The recorder draws the subject through the pinhole and warps it through the distortion
+    (``distortion="warp"``, within 0.5 px of the exact camera model; docs/rendering.md), so the
+    comparison uses the backend's warp mode.
+    """
     from mocap_gym.rendering.pyrender_backend import PyrenderRenderer
 
-    with PyrenderRenderer(recorded.rig, load_body(SUBJECT), "skinned") as r:
+    body = load_body(SUBJECT)
+    with PyrenderRenderer(recorded.rig, body, "skinned", distortion="warp") as r:
         ref = r.render(recorded.poses[:1])[0]
     ideal = load_ideal_masks(recorded, 0)
     iou = mask_quality(ideal, ref)["iou"]
