@@ -41,7 +41,7 @@ import cv2
 import numpy as np
 
 from mocap_gym.body.skeleton import MARKERS
-from mocap_gym.datasets.sequence import Sequence
+from mocap_gym.datasets.sequence import Sequence, lru_get
 
 __all__ = [
     "FORMAT",
@@ -588,15 +588,7 @@ class DiskSequence(Sequence):
         return self._image_src is not None
 
     def _cached(self, cache: OrderedDict, t: int, load) -> np.ndarray:
-        if t in cache:
-            cache.move_to_end(t)
-            return cache[t]
-        value = load(t)
-        value.setflags(write=False)
-        cache[t] = value
-        while len(cache) > self.cache_size:
-            cache.popitem(last=False)
-        return value
+        return lru_get(cache, t, load, self.cache_size)
 
     def _load_masks(self, t: int) -> np.ndarray:
         return self._cached(

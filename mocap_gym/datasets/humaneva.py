@@ -64,7 +64,7 @@ import numpy as np
 
 from mocap_gym.body.skeleton import MARKERS
 from mocap_gym.datasets.background import BackgroundModel
-from mocap_gym.datasets.sequence import Sequence
+from mocap_gym.datasets.sequence import Sequence, lru_get
 
 __all__ = [
     "ACTIONS",
@@ -413,15 +413,7 @@ class HumanEvaSequence(Sequence):
         self._mask_cache: OrderedDict[int, np.ndarray] = OrderedDict()
 
     def _cached(self, cache: OrderedDict, t: int, load) -> np.ndarray:
-        if t in cache:
-            cache.move_to_end(t)
-            return cache[t]
-        v = load(t)
-        v.setflags(write=False)
-        cache[t] = v
-        while len(cache) > self.cache_size:
-            cache.popitem(last=False)
-        return v
+        return lru_get(cache, t, load, self.cache_size)
 
     def images(self, t: int) -> np.ndarray:
         t = self._check_frame(t)

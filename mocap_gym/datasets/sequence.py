@@ -14,12 +14,28 @@ count in the error (eq. 20), and, for synthetic data, the true ``poses`` (T, 51)
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Iterator
+from collections import OrderedDict
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
 
 from mocap_gym.fitness.silhouette import Foreground
+
+
+def lru_get(
+    cache: OrderedDict, key: Any, load: Callable[[Any], np.ndarray], size: int
+) -> np.ndarray:
+    """``cache[key]``, loaded by ``load(key)`` (made read-only) on a miss; at most ``size`` kept."""
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key]
+    value = load(key)
+    value.setflags(write=False)
+    cache[key] = value
+    while len(cache) > size:
+        cache.popitem(last=False)
+    return value
 
 
 class Sequence(ABC):
