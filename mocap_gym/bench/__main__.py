@@ -1,6 +1,7 @@
-"""``python -m mocap_gym.bench [perf|run|report|list] ...``: one parser, one function per subcommand.
+"""``python -m mocap_gym.bench [perf|run|report|list|cost] ...``: one parser, one function per subcommand.
 
 * ``perf``: fitness evaluations per second per backend (:mod:`mocap_gym.bench.perf`);
+* ``cost``: a grid's projected wall time from measured per-frame cost (:mod:`mocap_gym.bench.cost`);
 * ``run``, ``report``, ``list`` and the default job (no subcommand): benchmark grids of the
   optimizer zoo (:mod:`mocap_gym.bench.cli`).
 
@@ -17,6 +18,7 @@ import sys
 
 def build_parser() -> argparse.ArgumentParser:
     from mocap_gym.bench import cli
+    from mocap_gym.bench.cost import register_cost
     from mocap_gym.bench.perf import register_perf
 
     parser = argparse.ArgumentParser(
@@ -29,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     cli.register_run(sub)
     cli.register_report(sub)
     cli.register_list(sub)
+    register_cost(sub)
     return parser
 
 
