@@ -23,7 +23,7 @@ KNOBS: dict[str, dict[str, tuple[str, float, float]]] = {
     "de": {"F": ("F", 0.05, 1.5), "CR": ("CR", 0.0, 1.0)},
     "de-rand-1-bin": {"F": ("F", 0.05, 1.5), "CR": ("CR", 0.0, 1.0)},
 }
-SIGMA_RANGE = (1e-4, 1.0)
+SIGMA_RANGE = (1e-4, 2.0)  # box half-widths (1 = the search radius)
 
 FEATURES = (
     "budget_left",  # fraction of the frame's budget left
@@ -74,7 +74,7 @@ class ControlEnv(SequenceEpisodes, gym.Env):
 
     | optimizer | knobs (natural range) |
     |---|---|
-    | cmaes | log2_sigma_factor ∈ [-1, 1]: σ ← σ·2^a, σ kept in [1e-4, 1] |
+    | cmaes | log2_sigma_factor ∈ [-1, 1]: σ ← σ·2^a, σ kept in [1e-4, 2] search radii |
     | apf, psapf | survival_rate ∈ [0.05, 0.95] (paper: 0.5) |
     | pso | inertia ∈ [0.1, 2.0] (the schedule's ω) |
     | de, de-rand-1-bin | F ∈ [0.05, 1.5], CR ∈ [0, 1] |

@@ -95,6 +95,13 @@ class TrackResult:
         )
 
 
+#: Options the mocap problem gives a zoo optimizer unless the caller sets them: the paper's
+#: settings where they differ from the generic zoo defaults (expressed in box half-widths, i.e.
+#: in units of the search radius). CMA-ES: "the step size or standard deviation (search radius)
+#: has been the only parameter value provided" (paper §5.2), σ(0) = 0.5 rad = 1 search radius.
+PAPER_OPTIONS: dict[str, dict[str, Any]] = {"cmaes": {"sigma0": 1.0}}
+
+
 def make_frame_optimizer(
     name: str,
     dim: int,
@@ -105,11 +112,12 @@ def make_frame_optimizer(
 ):
     """An optimizer of the zoo on ``[-1, 1]^dim`` starting at 0 (the start pose).
 
-    With ``blocks`` the optimizer is wrapped hierarchically (H-X).
+    With ``blocks`` the optimizer is wrapped hierarchically (H-X). :data:`PAPER_OPTIONS` fill in
+    the options the caller leaves unset.
     """
     import optimizers
 
-    opts = dict(options or {})
+    opts = {**PAPER_OPTIONS.get(name, {}), **(options or {})}
     lower, upper = -np.ones(dim), np.ones(dim)
     return optimizers.make(
         name,
