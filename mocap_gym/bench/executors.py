@@ -118,14 +118,18 @@ class ProcessExecutor(Executor):
         while True:
             while len(pending) < self.window and (requeue or not exhausted):
                 if requeue:
-                    item, tries = requeue.pop(0)
-                else:
-                    try:
-                        item, tries = next(it), 0
-                    except StopIteration:
-                        exhausted = True
-                        break
-                pending[self._pool.submit(fn, item)] = (item, tries)
+                    # a suspect (in flight when a worker died) runs alone, so that a second
+                    # death convicts it and not an innocent neighbour
+                    if not pending:
+                        item, tries = requeue.pop(0)
+                        pending[self._pool.submit(fn, item)] = (item, tries)
+                    break
+                try:
+                    item = next(it)
+                except StopIteration:
+                    exhausted = True
+                    break
+                pending[self._pool.submit(fn, item)] = (item, 0)
             if not pending:
                 return
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
