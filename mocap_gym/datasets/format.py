@@ -42,6 +42,7 @@ import numpy as np
 
 from mocap_gym.body.skeleton import MARKERS
 from mocap_gym.datasets.sequence import Sequence, lru_get
+from mocap_gym.datasets.video import VideoReader
 
 __all__ = [
     "FORMAT",
@@ -431,43 +432,23 @@ class _FrameSource:
     ):
         self.kind, self.cam, self.storage, self.n_frames = kind, cam, storage, n_frames
         self.width, self.height = size
-        self._cap: cv2.VideoCapture | None = None
-        self._next = 0  # index of the frame the open capture returns next
+        self._video: VideoReader | None = None
         if _is_video(storage):
             self.path = root / kind / f"{cam}.{storage}"
             if not self.path.is_file():
                 raise ValueError(f"{self.path}: missing video of camera {cam!r}")
-            cap = self._open()
-            self.count = round(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+            self._video = VideoReader(self.path)
+            self.count = self._video.count
         else:
             self.path = root / kind / cam
             if not self.path.is_dir():
                 raise ValueError(f"{self.path}: missing folder of camera {cam!r}")
             self.count = sum(1 for f in os.scandir(self.path) if f.name.endswith("." + storage))
 
-    def _open(self) -> cv2.VideoCapture:
-        if self._cap is None:
-            cap = cv2.VideoCapture(str(self.path))
-            if not cap.isOpened():
-                raise ValueError(
-                    f"{self.path}: OpenCV cannot open this video (corrupt or no codec)"
-                )
-            self._cap, self._next = cap, 0
-        return self._cap
-
     def read(self, t: int) -> np.ndarray:
         """Frame t: (H, W, 3) uint8 BGR for images, (H, W) uint8 for masks."""
-        if _is_video(self.storage):
-            cap = self._open()
-            if t != self._next:
-                cap.set(cv2.CAP_PROP_POS_FRAMES, t)
-            ok, img = cap.read()
-            if not ok or img is None:
-                self.close()
-                raise ValueError(
-                    f"{self.path}: cannot decode frame {t} (truncated or corrupt video)"
-                )
-            self._next = t + 1
+        if self._video is not None:
+            img = self._video.read(t)
         else:
             f = self.path / f"{t:06d}.{self.storage}"
             if not f.is_file():
@@ -486,12 +467,8 @@ class _FrameSource:
         return img
 
     def close(self) -> None:
-        if self._cap is not None:
-            self._cap.release()
-            self._cap = None
-
-    def __getstate__(self) -> dict:  # an open video does not pickle; reopened on demand
-        return {**self.__dict__, "_cap": None, "_next": 0}
+        if self._video is not None:
+            self._video.close()
 
 
 class DiskSequence(Sequence):

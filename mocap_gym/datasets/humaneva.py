@@ -59,12 +59,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from mocap_gym.body.skeleton import MARKERS
 from mocap_gym.datasets.background import BackgroundModel
 from mocap_gym.datasets.sequence import Sequence, lru_get
+from mocap_gym.datasets.video import VideoReader
 
 __all__ = [
     "ACTIONS",
@@ -318,69 +318,6 @@ def _interp_joints(joints: np.ndarray, rows: np.ndarray) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------------- video
-class _Video:
-    """Lazy frame access to one camera's video (sequential reads without seeking)."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        if not path.is_file():
-            raise ValueError(f"{path}: missing video")
-        self._cap: cv2.VideoCapture | None = None
-        cap = self._open()
-        self.count = round(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-        self.width = round(cap.get(cv2.CAP_PROP_FRAME_WIDTH))
-        self.height = round(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
-        if self.count <= 0 or self.width <= 0 or self.height <= 0:
-            raise ValueError(f"{path}: OpenCV reports no frames or no size (unreadable video)")
-
-    def _open(self) -> cv2.VideoCapture:
-        if self._cap is None:
-            cap = cv2.VideoCapture(str(self.path))
-            if not cap.isOpened():
-                raise ValueError(
-                    f"{self.path}: OpenCV cannot open this video (corrupt or no codec)"
-                )
-            self._cap, self._next = cap, 0
-        return self._cap
-
-    def read(self, f: int) -> np.ndarray:
-        cap = self._open()
-        if f != self._next:
-            cap.set(cv2.CAP_PROP_POS_FRAMES, f)
-        ok, img = cap.read()
-        if not ok or img is None:
-            self.close()
-            raise ValueError(f"{self.path}: cannot decode frame {f} (truncated or corrupt video)")
-        self._next = f + 1
-        return img
-
-    def frames(self, max_frames: int) -> np.ndarray:
-        """Up to ``max_frames`` frames evenly spread over the video, read sequentially."""
-        step = max(1, self.count // max(1, max_frames))
-        cap = cv2.VideoCapture(str(self.path))
-        out = []
-        try:
-            for i in range(self.count):
-                ok, img = cap.read()
-                if not ok:
-                    break
-                if i % step == 0 and len(out) < max_frames:
-                    out.append(img)
-        finally:
-            cap.release()
-        if len(out) < 2:
-            raise ValueError(f"{self.path}: needs at least 2 decodable background frames")
-        return np.stack(out)
-
-    def close(self) -> None:
-        if self._cap is not None:
-            self._cap.release()
-            self._cap = None
-
-    def __getstate__(self) -> dict:
-        return {**self.__dict__, "_cap": None, "_next": 0}
-
-
 def _find_background(subject_dir: Path, cam: str) -> Path:
     patterns = [
         f"Background/*({cam}).avi",
@@ -530,7 +467,7 @@ def load_humaneva(
     # ---------------------------------------------------------------- videos, sync, cameras
     videos, ofs, cams = [], [], []
     for cam in cameras:
-        v = _Video(sdir / "Image_Data" / f"{stem}_({cam}).avi")
+        v = VideoReader(sdir / "Image_Data" / f"{stem}_({cam}).avi")
         videos.append(v)
         ofs.append(read_ofs(sdir / "Sync_Data" / f"{stem}_({cam}).ofs"))
         cal = sdir / "Calibration_Data" / f"{cam}.cal"
@@ -573,7 +510,7 @@ def load_humaneva(
             if background and cam in background
             else _find_background(sdir, cam)
         )
-        bvid = _Video(bpath)
+        bvid = VideoReader(bpath)
         if (bvid.width, bvid.height) != (v.width, v.height):
             raise ValueError(
                 f"{bpath}: background is {bvid.width}x{bvid.height}, camera {cam}'s video "
