@@ -45,6 +45,8 @@ from typing import Any
 import cv2
 import numpy as np
 
+from mocap_gym.rendering.gl import SharedContextUser
+
 __all__ = [
     "SUBJECT_COLORS",
     "Background",
@@ -431,7 +433,7 @@ class _View:
                          borderMode=cv2.BORDER_CONSTANT)  # fmt: skip
 
 
-class SceneRenderer:
+class SceneRenderer(SharedContextUser):
     """Render a :class:`Scene`, with or without the subject, through a camera rig (pyrender).
 
     ==================  ==========  ========  ================================================
@@ -772,25 +774,3 @@ class SceneRenderer:
             m = cv2.resize(m, self._canvas1, interpolation=cv2.INTER_AREA)
             return view.nearest(m) >= 128
         return view.nearest(m) != 0
-
-    def close(self) -> None:
-        """Release the shared GL context (deleted with its last user); idempotent."""
-        if not self._closed:
-            from mocap_gym.rendering.gl import release_offscreen
-
-            self._closed = True
-            release_offscreen(self)
-            self._gl = None
-
-    def __enter__(self) -> SceneRenderer:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def __del__(self) -> None:
-        try:
-            if not getattr(self, "_closed", True):
-                self.close()
-        except Exception:  # nothing to report to at interpreter teardown
-            pass

@@ -325,3 +325,34 @@ def release_offscreen(owner: object) -> None:
 
 #: Hold around every render through the shared renderer (it is not thread-safe).
 render_lock = _lock
+
+
+class SharedContextUser:
+    """Mixin for the users of the shared offscreen context (the pyrender backend, the scene
+    renderer of the recordings): an idempotent :meth:`close`, a context manager, and a close at
+    garbage collection. Subclasses set ``self._gl`` (from :func:`shared_offscreen`) and
+    ``self._closed = False`` once they hold the context."""
+
+    _gl: Any = None
+    _closed: bool = True
+
+    def close(self) -> None:
+        """Release the shared GL context (deleted with its last user); idempotent."""
+        if not self._closed:
+            self._closed = True
+            if self._gl is not None:
+                release_offscreen(self)
+                self._gl = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            if not getattr(self, "_closed", True):
+                self.close()
+        except Exception:  # nothing to report to at interpreter teardown
+            pass

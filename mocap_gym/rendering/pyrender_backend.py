@@ -82,7 +82,12 @@ from mocap_gym.body.mesh import BodyModel
 from mocap_gym.body.skeleton import N_JOINTS, check_full_poses
 from mocap_gym.cameras.camera import Camera, distort_project
 from mocap_gym.rendering.base import SilhouetteRenderer
-from mocap_gym.rendering.gl import import_pyrender, release_offscreen, render_lock, shared_offscreen
+from mocap_gym.rendering.gl import (
+    SharedContextUser,
+    import_pyrender,
+    render_lock,
+    shared_offscreen,
+)
 
 __all__ = ["PyrenderRenderer"]
 
@@ -323,7 +328,7 @@ def _pinhole_coords(cam: Camera) -> tuple[np.ndarray, np.ndarray] | None:
     return u, v
 
 
-class PyrenderRenderer(SilhouetteRenderer):
+class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
     """Silhouettes and colour images through pyrender (OpenGL: EGL or OSMesa), exact.
 
     Arguments
@@ -663,27 +668,6 @@ class PyrenderRenderer(SilhouetteRenderer):
                     rgb[n, v] = view.to_image(np.ascontiguousarray(color[..., :3]), area=True)
                     depth[n, v] = view.to_image(np.ascontiguousarray(z, dtype=np.float32))
         return rgb, depth
-
-    def close(self) -> None:
-        """Release the shared GL context (deleted with its last user); idempotent."""
-        if not self._closed:
-            self._closed = True
-            if self._gl is not None:
-                release_offscreen(self)
-                self._gl = None
-
-    def __enter__(self) -> PyrenderRenderer:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def __del__(self) -> None:
-        try:
-            if not getattr(self, "_closed", True):
-                self.close()
-        except Exception:  # nothing to report to at interpreter teardown
-            pass
 
     def __repr__(self) -> str:
         V, H, W = self.image_shape
