@@ -3,8 +3,9 @@
 The DOF are split into blocks (disjoint index arrays, in order). Step ``k`` runs a fresh inner
 optimizer X on block ``k`` only, over the sub-box of that block, starting at the current point;
 every other DOF stays at the current point. When a step has spent its budget, its best row is
-kept as the new current point only if its loss does not worsen the best loss so far (the first
-step is always kept if it found a valid loss). DOF in no block stay at ``x0``.
+kept as the new current point only if its loss does not worsen the best loss so far: that of
+``x0`` when the caller gives it as ``f0`` (the tracker does: the start pose's fitness), else the
+first step is kept whenever it found a valid loss. DOF in no block stay at ``x0``.
 
 Budget split: ``split=None`` gives every step ``budget // steps``, the remainder one evaluation
 each to the last steps; ``split`` may give relative weights per step instead (largest-remainder
@@ -75,6 +76,9 @@ class Hierarchical(Optimizer):
         blocks: sequence of int index arrays, disjoint, in order.
         split: relative budget weights per block (default even).
         inner_options: options for a registry-name ``inner``.
+        f0: the loss of ``x0`` when the caller knows it (e.g. the start pose's fitness, computed
+            outside the budget): then the first step, too, is kept only if it does not worsen
+            it. Without it the first step's result is always kept.
 
     Attributes:
         blocks: the blocks. step: index of the current (or next) step. inner: the current
@@ -92,6 +96,7 @@ class Hierarchical(Optimizer):
         *,
         split: Sequence[float] | None = None,
         inner_options: dict[str, Any] | None = None,
+        f0: float | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(dim, **kwargs)
@@ -117,7 +122,9 @@ class Hierarchical(Optimizer):
         self.inner: Optimizer | None = None
         self.step_results: list[tuple[int, float, bool]] = []
         self._current = np.array(self.x0)
-        self._current_f = float("inf")
+        if f0 is not None and not np.isfinite(f0):
+            raise ValueError(f"f0 must be a finite loss of x0, got {f0}")
+        self._current_f = float("inf") if f0 is None else float(f0)
 
     # ---------------------------------------------------------------------- control knobs
     @property

@@ -140,6 +140,7 @@ def make(
     x0: Any = None,
     hierarchy: Sequence[Sequence[int]] | None = None,
     split: Sequence[float] | None = None,
+    f0: float | None = None,
     **options: Any,
 ) -> Optimizer:
     """Build an optimizer by name.
@@ -151,6 +152,8 @@ def make(
         hierarchy: blocks of DOF indices: build the hierarchical H-X
             (:class:`~optimizers.hierarchical.Hierarchical`) with X = ``name`` in each block.
         split: relative budget per block (only with ``hierarchy``; default even).
+        f0: the loss of ``x0`` if known (only with ``hierarchy``): a first step that would
+            worsen it is not kept either.
         **options: the algorithm's options; unknown ones are a ValueError naming those accepted.
     """
     factory, _ = _resolve(name)
@@ -172,14 +175,15 @@ def make(
             dim,
             split=split,
             inner_options=options,
+            f0=f0,
             lower=lower,
             upper=upper,
             budget=budget,
             rng=rng,
             x0=x0,
         )
-    if split is not None:
-        raise ValueError("split= only goes with hierarchy=")
+    if split is not None or f0 is not None:
+        raise ValueError("split= and f0= only go with hierarchy=")
     common = {"lower": lower, "upper": upper, "budget": budget, "rng": rng, "x0": x0}
     if dim is not None:
         common["dim"] = dim

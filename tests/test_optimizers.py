@@ -380,3 +380,22 @@ def test_hierarchical_with_a_callable_inner_and_entry_points(monkeypatch):
     monkeypatch.setattr(reg, "_REGISTRY", dict(reg._REGISTRY))
     assert "third-party-random" in optimizers.names()
     assert optimizers.make("third-party-random", dim=2, budget=3).budget == 3
+
+
+def test_hierarchical_f0_guards_the_first_step() -> None:
+    blocks = [[0, 1], [2, 3]]
+    x0 = np.full(4, 0.5)
+    sphere = lambda x: (x**2).sum(1)  # noqa: E731
+    opt = optimizers.make("cmaes", dim=4, budget=40, rng=0, x0=x0, hierarchy=blocks, f0=-1.0)
+    optimizers.minimize(sphere, opt)
+    # nothing can beat a loss of -1 on the sphere: no step is kept, the estimate stays at x0
+    np.testing.assert_array_equal(opt.recommend(), x0)
+    assert [kept for _, _, kept in opt.step_results] == [False, False]
+    free = optimizers.make("cmaes", dim=4, budget=40, rng=0, x0=x0, hierarchy=blocks)
+    optimizers.minimize(sphere, free)
+    assert free.step_results[0][2]
+    assert sphere(free.recommend()[None])[0] < sphere(x0[None])[0]
+    with pytest.raises(ValueError, match="only go with hierarchy"):
+        optimizers.make("cmaes", dim=4, budget=40, f0=0.1)
+    with pytest.raises(ValueError, match="finite"):
+        optimizers.make("cmaes", dim=4, budget=40, hierarchy=blocks, f0=float("nan"))

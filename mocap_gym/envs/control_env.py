@@ -182,17 +182,18 @@ class ControlEnv(SequenceEpisodes, gym.Env):
         self._new_optimizer(frame_rng(0, 0))
         self._done = True
 
-    def _new_optimizer(self, rng):
+    def _new_optimizer(self, rng, start_fitness: float | None = None):
         opts = dict(self.options)
         if self.optimizer == "psapf" and "partitions" not in opts:
             opts["partitions"] = [b.tolist() for b in self.tracking.layout.blocks(PAPER_HIERARCHY)]
         return make_frame_optimizer(
-            self.optimizer, self.tracking.layout.dim, self.budget, rng, opts, self._blocks
-        )
+            self.optimizer, self.tracking.layout.dim, self.budget, rng, opts, self._blocks,
+            start_fitness=start_fitness,
+        )  # fmt: skip
 
     def _start_frame(self, frame: int, start: np.ndarray) -> None:
         self.problem = self.tracking.problem(frame, start, self.budget)
-        self.opt = self._new_optimizer(self.np_random.spawn(1)[0])
+        self.opt = self._new_optimizer(self.np_random.spawn(1)[0], self.problem.start_fitness)
         self._gen = np.array([self.problem.start_fitness])
         self._improvement = 0.0
         self._stagnation = 0

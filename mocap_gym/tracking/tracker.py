@@ -109,10 +109,13 @@ def make_frame_optimizer(
     rng: np.random.Generator,
     options: dict | None = None,
     blocks: list[np.ndarray] | None = None,
+    start_fitness: float | None = None,
 ):
     """An optimizer of the zoo on ``[-1, 1]^dim`` starting at 0 (the start pose).
 
-    With ``blocks`` the optimizer is wrapped hierarchically (H-X). :data:`PAPER_OPTIONS` fill in
+    With ``blocks`` the optimizer is wrapped hierarchically (H-X); ``start_fitness``, the start
+    pose's fitness, then lets it keep a step only if it does not worsen the frame's best
+    (SPEC §4), the first step included. :data:`PAPER_OPTIONS` fill in
     the options the caller leaves unset.
     """
     import optimizers
@@ -127,6 +130,7 @@ def make_frame_optimizer(
         rng=rng,
         x0=np.zeros(dim),
         hierarchy=blocks,
+        **({"f0": start_fitness} if blocks is not None and start_fitness is not None else {}),
         **opts,
     )
 
@@ -256,8 +260,9 @@ def _track(
         t0 = time.perf_counter()
         problem = tracking.problem(int(t), estimate, budget)
         opt = make_frame_optimizer(
-            optimizer, tracking.layout.dim, budget, frame_rng(seed, int(t)), options, blocks
-        )
+            optimizer, tracking.layout.dim, budget, frame_rng(seed, int(t)), options, blocks,
+            start_fitness=problem.start_fitness,
+        )  # fmt: skip
         while problem.remaining > 0 and not opt.stop():
             x = opt.ask()
             opt.tell(x, problem.evaluate(x))
