@@ -102,3 +102,12 @@ def test_exports(tmp_path, tracking, toy_sequence):
     np.testing.assert_allclose(
         tracking.body.markers(np.asarray(back)), tracking.body.markers(res.poses), atol=1e-2
     )
+
+
+def test_hold_baseline(tracking, toy_sequence):
+    from mocap_gym.tracking.tracker import hold_baseline
+
+    e = hold_baseline(tracking)
+    assert e.shape == (len(toy_sequence),)
+    assert e[0] == pytest.approx(0.0, abs=1e-9)  # frame 0 starts at the true pose
+    assert (e[1:] > 0).all()

@@ -303,3 +303,15 @@ def _track(
         diverged_at=diverged_at,
         meta={"backend": tracking.renderer.name, "resolution": tracking.resolution},
     )
+
+
+def hold_baseline(sequence: Sequence | Tracking, layout: str = "39") -> np.ndarray:
+    """Per-frame error (mm, eq. 20) of *not tracking*: holding the initial pose on every frame.
+
+    The floor any tracker must beat to have tracked anything; on short or near-static
+    sequences it is low, and a tracker whose fitness optimum is not at the true pose (mask
+    noise, model/subject mismatch) can do worse. (T,) array, NaN where the truth is invalid.
+    """
+    tracking = sequence if isinstance(sequence, Tracking) else Tracking(sequence, layout=layout)
+    seq = tracking.sequence
+    return np.array([tracking.error_mm(seq.initial_pose, t) for t in range(len(seq))])
