@@ -218,6 +218,12 @@ def register_report(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--alpha", type=float, default=0.05, help="significance level")
     p.add_argument("--title", default=None, help="title of the report")
+    p.add_argument(
+        "--no-references",
+        action="store_true",
+        help="leave out the reference floors (the error of not tracking and the fitness of the "
+        "true pose), which load the grid's sequences",
+    )
     p.set_defaults(func=cmd_report)
     return p
 
@@ -240,6 +246,22 @@ def _key_sections(md: str, max_lines: int = 40) -> str:
     return "\n".join(out)
 
 
+def _references(df, meta: dict):
+    """The reference floors of the results' (sequence, layout) pairs, or None (with a warning
+    on stderr) when the grid's sequences cannot be rebuilt here."""
+    from mocap_gym.bench.grid import Grid
+    from mocap_gym.bench.reference import reference_table
+
+    try:
+        grid = Grid.from_dict(meta["grid"])
+        present = set(zip(df["sequence"], df["layout"].astype(str), strict=True))
+        specs = [s for s in grid.runs() if (s.sequence, s.layout) in present]
+        return reference_table(specs, progress=True)
+    except Exception as e:  # the report stands without them
+        print(f"warning: reference floors left out: {e}", file=sys.stderr)
+        return None
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     import pandas as pd
 
@@ -256,8 +278,13 @@ def cmd_report(args: argparse.Namespace) -> int:
     meta = read_grid_json(args.dir) or {}
     name = meta.get("grid", {}).get("name", "")
     title = args.title or (f"mocap_gym benchmark: grid {name!r}" if name else "mocap_gym benchmark")
+    refs = None if getattr(args, "no_references", False) else _references(df, meta)
     path = write_report(
-        df, args.report_dir or Path(args.dir) / "report", title=title, alpha=args.alpha
+        df,
+        args.report_dir or Path(args.dir) / "report",
+        title=title,
+        alpha=args.alpha,
+        references=refs,
     )
     runs = stats.run_summary(df)
     if not runs.empty:

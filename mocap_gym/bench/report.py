@@ -305,6 +305,7 @@ def write_report(
     out_dir: str | Path,
     title: str = "mocap_gym benchmark report",
     alpha: float = 0.05,
+    references: pd.DataFrame | None = None,
 ) -> Path:
     """Write the benchmark report for the results ``df`` into ``out_dir``.
 
@@ -313,6 +314,9 @@ def write_report(
         out_dir: folder to write to (created; existing report files are overwritten).
         title: first heading of the report.
         alpha: significance level of every test.
+        references: per-frame reference floors of the grid's sequences
+            (:func:`mocap_gym.bench.reference.reference_table`), or None to leave their
+            section out.
 
     Returns:
         Path of ``out_dir/report.md``. Tables go to ``out_dir/tables``, figures to
@@ -408,12 +412,25 @@ def write_report(
         )
         piv = cell.pivot(index=["layout", "budget", "sequence"], columns="treatment", values="cell")
         piv = piv[[t for t in treatments if t in piv.columns]].fillna("–")
+        note = ""
+        if references is not None and not frames.empty:
+            hold = _hold_cells(frames, references)
+            piv = piv.reset_index().merge(hold, on=["layout", "sequence"], how="left")
+            piv = piv.set_index(["layout", "budget", "sequence"]).fillna("–")
+            note = (
+                " Last column: holding the initial pose on every frame (no tracking), same "
+                "frames; see the reference floors below."
+            )
         md += [
             "Cells: mean / median error per frame (mm) over all valid frames of all seeds "
-            "(`tables/summary.csv` also has counts, spread and wall time).",
+            "(`tables/summary.csv` also has counts, spread and wall time)." + note,
             "",
             markdown_table(piv.reset_index()),
         ]
+
+    # ---- reference floors -------------------------------------------------------------------
+    if references is not None:
+        md += _reference_section(frames, references, tables)
 
     # ---- Friedman / Holm ------------------------------------------------------------------
     md += ["## Friedman test with Iman–Davenport correction and Holm post-hoc", ""]
@@ -507,6 +524,75 @@ def write_report(
     path = out / "report.md"
     path.write_text("\n".join(md), encoding="utf-8")
     return path
+
+
+def _hold_cells(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
+    """ "mean / median" hold error per (layout, sequence) over the frames the runs tracked."""
+    tracked = frames[["sequence", "layout", "frame"]].drop_duplicates()
+    h = refs.merge(tracked, on=["sequence", "layout", "frame"], how="inner")
+    g = h.groupby(["layout", "sequence"])["hold_error_mm"].agg(["mean", "median"]).reset_index()
+    g["hold (no tracking)"] = (
+        g["mean"].map("{:.1f}".format) + " / " + g["median"].map("{:.1f}".format)
+    )
+    return g[["layout", "sequence", "hold (no tracking)"]]
+
+
+def _reference_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) -> list[str]:
+    """The "Reference floors" section (see :mod:`mocap_gym.bench.reference`)."""
+    from mocap_gym.bench.reference import compare_with_references
+
+    md = ["## Reference floors: not tracking, and the fitness of the true pose", ""]
+    refs.to_csv(tables / "references.csv", index=False)
+    if frames.empty:
+        return [*md, "_No valid frame to compare._", ""]
+    tracked = frames[["sequence", "layout", "frame"]].drop_duplicates()
+    floors = refs.merge(tracked, on=["sequence", "layout", "frame"], how="inner")
+    per_seq = (
+        floors.groupby(["layout", "sequence"])
+        .agg(
+            frames=("frame", "size"),
+            hold_error_mm=("hold_error_mm", "mean"),
+            truth_error_mm=("truth_error_mm", "mean"),
+            hold_fitness=("hold_fitness", "mean"),
+            truth_fitness=("truth_fitness", "mean"),
+        )
+        .reset_index()
+    )
+    per_seq.to_csv(tables / "reference_floors.csv", index=False)
+    comp = compare_with_references(frames, refs)
+    comp.to_csv(tables / "reference_comparison.csv", index=False)
+    md += [
+        "Per sequence, over the tracked frames: **hold** = holding the initial pose on every "
+        "frame (no tracking at all); **truth** = the true pose projected onto the layout, "
+        "scored by the same fitness (backend, resolution, tracking model) as the runs. "
+        "Errors in mm (Eq. 20), fitness as Eq. 5 (lower is better).",
+        "",
+        markdown_table(per_seq),
+        "Per algorithm: *beats hold* = share of frames whose error is below the hold error; "
+        "*fitness gap* = mean(fitness of the estimate − fitness of the truth); *fits ≥ truth* = "
+        "share of frames whose estimate fits the masks at least as well as the true pose, and "
+        "*error there* their mean error. A negative gap or a large *fits ≥ truth* share with a "
+        "large error there means the error comes from the fitness (mask noise, the model's "
+        "shape), not from the search: more evaluations would not remove it.",
+        "",
+    ]
+    if comp.empty:
+        return [*md, "_No frame of the results matches the references._", ""]
+    comp = comp.rename(
+        columns={
+            "mean_hold_error_mm": "hold_error_mm",
+            "beats_hold": "beats hold",
+            "mean_fitness_gap": "fitness gap",
+            "fits_as_well_as_truth": "fits ≥ truth",
+            "error_when_fitting_truth_mm": "error there (mm)",
+        }
+    )
+    order = {t: i for i, t in enumerate(st.order_algorithms(comp["treatment"]))}
+    comp = comp.sort_values(
+        ["layout", "budget", "treatment"],
+        key=lambda c: c.map(order) if c.name == "treatment" else c,
+    )
+    return [*md, markdown_table(comp), ""]
 
 
 def _concat(parts: list[pd.DataFrame]) -> pd.DataFrame:

@@ -1,0 +1,154 @@
+"""Reference floors of a grid: the error of not tracking, and the fitness of the true pose.
+
+A tracker's error means little on its own: on a near-static stretch holding the start pose is
+already accurate, and a fitness whose optimum is not at the true pose (mask noise, shadows, the
+model's approximate shape) pulls every optimizer away from it. :func:`reference_table` computes,
+per (sequence, layout, frame), with the same backend, resolution and tracking model as the runs:
+
+================  =============================================================================
+column            meaning
+================  =============================================================================
+hold_error_mm     eq. 20 error of *not tracking*: the sequence's initial pose held on every
+                  frame (:func:`mocap_gym.tracking.tracker.hold_baseline`). A tracker that does
+                  not beat it has not followed the motion.
+hold_fitness      fitness (eq. 5) of that held pose
+truth_error_mm    eq. 20 error of the true pose projected onto the layout (the DOF outside it
+                  at rest): what the layout itself costs; NaN without a true pose (real data)
+truth_fitness     fitness of that projected true pose; NaN without a true pose
+================  =============================================================================
+
+Reading a run against them (:func:`compare_with_references`): an estimate that fits the masks
+at least as well as the truth (``fitness <= truth_fitness``) yet is far from it is limited by
+the *fitness*: more evaluations would not help. An estimate that fits worse than the truth is
+limited by the *search*. None of these numbers costs a run's budget; they are diagnostics.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["REFERENCE_COLUMNS", "compare_with_references", "reference_table"]
+
+#: Columns of :func:`reference_table`.
+REFERENCE_COLUMNS = (
+    "sequence",
+    "layout",
+    "frame",
+    "hold_error_mm",
+    "hold_fitness",
+    "truth_error_mm",
+    "truth_fitness",
+)
+
+
+def _reference_rows(tracking, sequence_name: str) -> pd.DataFrame:
+    from mocap_gym.fitness.silhouette import fitness_from_counts
+    from mocap_gym.tracking.tracker import hold_baseline
+
+    seq = tracking.sequence
+    n = len(seq)
+    hold = np.asarray(seq.initial_pose, dtype=np.float64)
+    hold_err = hold_baseline(tracking)
+    hold_fit = np.empty(n)
+    truth_err = np.full(n, np.nan)
+    truth_fit = np.full(n, np.nan)
+    truth = None if seq.poses is None else tracking.layout.project(np.asarray(seq.poses))
+    for t in range(n):
+        poses = hold[None] if truth is None else np.stack([hold, truth[t]])
+        fg = tracking.foreground(t)
+        c = tracking.renderer.counts(poses, fg)
+        fit = fitness_from_counts(c[..., 0], c[..., 1], fg.area).mean(axis=1)
+        hold_fit[t] = fit[0]
+        if truth is not None and np.all(np.isfinite(truth[t])):
+            truth_fit[t] = fit[1]
+            truth_err[t] = tracking.error_mm(truth[t], t)
+    return pd.DataFrame(
+        {
+            "sequence": sequence_name,
+            "layout": tracking.layout.name,
+            "frame": np.arange(n, dtype=np.int64),
+            "hold_error_mm": hold_err,
+            "hold_fitness": hold_fit,
+            "truth_error_mm": truth_err,
+            "truth_fitness": truth_fit,
+        }
+    )
+
+
+def reference_table(specs: Iterable, progress: bool = False) -> pd.DataFrame:
+    """The reference floors of the (sequence, layout) pairs of ``specs`` (grid ``RunSpec``s).
+
+    One row per (sequence, layout, frame) over every frame of the sequence (join on the frames a
+    run tracked). A sequence that cannot be loaded, or two runs of one (sequence, layout) with
+    different backend, resolution or tracking model, raise ``ValueError``.
+    """
+    from mocap_gym.bench.runner import cached_tracking
+
+    chosen: dict[tuple[str, str], object] = {}
+    for spec in specs:
+        key = (spec.sequence, spec.layout)
+        setting = (spec.source, spec.backend, spec.resolution, spec.model_subject)
+        if key in chosen:
+            old = chosen[key]
+            if (old.source, old.backend, old.resolution, old.model_subject) != setting:
+                raise ValueError(
+                    f"sequence {spec.sequence!r}, layout {spec.layout}: runs differ in source, "
+                    "backend, resolution or tracking model; one reference cannot serve both"
+                )
+            continue
+        chosen[key] = spec
+    items = sorted(chosen.items())
+    if progress:
+        from tqdm.auto import tqdm
+
+        items = tqdm(items, desc="reference floors", unit="seq")
+    parts = []
+    for (name, _), spec in items:
+        try:
+            tracking = cached_tracking(spec)
+        except Exception as e:
+            raise ValueError(f"sequence {name!r} ({spec.source}) cannot be loaded: {e}") from e
+        parts.append(_reference_rows(tracking, name))
+    if not parts:
+        return pd.DataFrame({c: pd.Series(dtype=object) for c in REFERENCE_COLUMNS})
+    return pd.concat(parts, ignore_index=True)[list(REFERENCE_COLUMNS)]
+
+
+def compare_with_references(frames: pd.DataFrame, references: pd.DataFrame) -> pd.DataFrame:
+    """Per treatment × layout × budget: the runs' frames read against the reference floors.
+
+    ``frames``: valid result frames with a ``treatment`` column (as the report builds them);
+    ``references``: :func:`reference_table`. Columns: ``frames`` (matched frames with a valid
+    error), ``mean_error_mm``, ``mean_hold_error_mm`` (the same frames, not tracking),
+    ``beats_hold`` (share of frames with error < hold error), ``mean_fitness_gap``
+    (mean of fitness − truth fitness; < 0: the estimates fit better than the truth),
+    ``fits_as_well_as_truth`` (share of frames with fitness <= truth fitness) and
+    ``error_when_fitting_truth_mm`` (mean error over those frames: the fitness-limited error).
+    """
+    keys = ["sequence", "layout", "frame"]
+    m = frames.merge(references, on=keys, how="inner")
+    m = m[m["error_mm"].notna() & m["hold_error_mm"].notna()]
+    if m.empty:
+        return pd.DataFrame()
+    m = m.assign(
+        _beats=(m["error_mm"] < m["hold_error_mm"]).astype(float),
+        _gap=m["fitness"] - m["truth_fitness"],
+        _fits=np.where(
+            m["truth_fitness"].notna(), (m["fitness"] <= m["truth_fitness"]).astype(float), np.nan
+        ),
+    )
+    m["_err_fit"] = m["error_mm"].where(m["_fits"] == 1.0)
+    g = m.groupby(["treatment", "layout", "budget"], sort=False)
+    out = g.agg(
+        frames=("error_mm", "size"),
+        mean_error_mm=("error_mm", "mean"),
+        mean_hold_error_mm=("hold_error_mm", "mean"),
+        beats_hold=("_beats", "mean"),
+        mean_fitness_gap=("_gap", "mean"),
+        fits_as_well_as_truth=("_fits", "mean"),
+        error_when_fitting_truth_mm=("_err_fit", "mean"),
+    ).reset_index()
+    return out
