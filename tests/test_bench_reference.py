@@ -134,3 +134,17 @@ def test_report_has_the_reference_section(tmp_path: Path) -> None:
     assert set(comp["treatment"]) == set(st.treatment_labels(ok))
     plain = write_report(df, tmp_path / "plain").read_text(encoding="utf-8")
     assert "## Reference floors" not in plain and "hold (no tracking)" not in plain
+
+
+def test_references_follow_the_grid_frames(toy) -> None:
+    grid = Grid(
+        name="win", algorithms=["random"], layouts=["51"], budgets=[10],
+        sequences=["toyref"], seeds=1, frames=(1, 3),
+    )  # fmt: skip
+    refs = reference_table(grid.runs())
+    assert refs["frame"].tolist() == [1, 2]
+    tr = Tracking(toy, layout="51")
+    # a track over frames 1..2 starts from frame 0's truth: that is the pose held
+    expect = [tr.error_mm(toy.poses[0], t) for t in (1, 2)]
+    np.testing.assert_allclose(refs["hold_error_mm"], expect)
+    np.testing.assert_allclose(hold_baseline(tr, frames=slice(1, 3)), expect)

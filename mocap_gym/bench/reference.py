@@ -8,9 +8,10 @@ per (sequence, layout, frame), with the same backend, resolution and tracking mo
 ================  =============================================================================
 column            meaning
 ================  =============================================================================
-hold_error_mm     eq. 20 error of *not tracking*: the sequence's initial pose held on every
-                  frame (:func:`mocap_gym.tracking.tracker.hold_baseline`). A tracker that does
-                  not beat it has not followed the motion.
+hold_error_mm     eq. 20 error of *not tracking*: the runs' start pose (the initial pose, or the
+                  truth before the grid's first frame) held on every frame
+                  (:func:`mocap_gym.tracking.tracker.hold_baseline`). A tracker that does not
+                  beat it has not followed the motion.
 hold_fitness      fitness (eq. 5) of that held pose
 truth_error_mm    eq. 20 error of the true pose projected onto the layout (the DOF outside it
                   at rest): what the layout itself costs; NaN without a true pose (real data)
@@ -44,32 +45,35 @@ REFERENCE_COLUMNS = (
 )
 
 
-def _reference_rows(tracking, sequence_name: str) -> pd.DataFrame:
+def _reference_rows(tracking, sequence_name: str, frames: tuple | None) -> pd.DataFrame:
     from mocap_gym.fitness.silhouette import fitness_from_counts
-    from mocap_gym.tracking.tracker import hold_baseline
+    from mocap_gym.tracking.tracker import frame_indices, hold_baseline, start_pose
 
     seq = tracking.sequence
-    n = len(seq)
-    hold = np.asarray(seq.initial_pose, dtype=np.float64)
-    hold_err = hold_baseline(tracking)
+    window = None if frames is None else slice(*frames)
+    idx = frame_indices(len(seq), window)
+    hold = start_pose(seq, int(idx[0])) if idx.size else None
+    hold_err = hold_baseline(tracking, frames=window)
+    n = idx.size
     hold_fit = np.empty(n)
     truth_err = np.full(n, np.nan)
     truth_fit = np.full(n, np.nan)
     truth = None if seq.poses is None else tracking.layout.project(np.asarray(seq.poses))
-    for t in range(n):
-        poses = hold[None] if truth is None else np.stack([hold, truth[t]])
-        fg = tracking.foreground(t)
+    for i, t in enumerate(idx):
+        ok = truth is not None and np.all(np.isfinite(truth[t]))
+        poses = np.stack([hold, truth[t]]) if ok else hold[None]
+        fg = tracking.foreground(int(t))
         c = tracking.renderer.counts(poses, fg)
         fit = fitness_from_counts(c[..., 0], c[..., 1], fg.area).mean(axis=1)
-        hold_fit[t] = fit[0]
-        if truth is not None and np.all(np.isfinite(truth[t])):
-            truth_fit[t] = fit[1]
-            truth_err[t] = tracking.error_mm(truth[t], t)
+        hold_fit[i] = fit[0]
+        if ok:
+            truth_fit[i] = fit[1]
+            truth_err[i] = tracking.error_mm(truth[t], int(t))
     return pd.DataFrame(
         {
             "sequence": sequence_name,
             "layout": tracking.layout.name,
-            "frame": np.arange(n, dtype=np.int64),
+            "frame": idx.astype(np.int64),
             "hold_error_mm": hold_err,
             "hold_fitness": hold_fit,
             "truth_error_mm": truth_err,
@@ -81,8 +85,8 @@ def _reference_rows(tracking, sequence_name: str) -> pd.DataFrame:
 def reference_table(specs: Iterable, progress: bool = False) -> pd.DataFrame:
     """The reference floors of the (sequence, layout) pairs of ``specs`` (grid ``RunSpec``s).
 
-    One row per (sequence, layout, frame) over every frame of the sequence (join on the frames a
-    run tracked). A sequence that cannot be loaded, or two runs of one (sequence, layout) with
+    One row per (sequence, layout, frame) over the frames the grid tracks; the held pose is the
+    one those runs start from (:func:`mocap_gym.tracking.tracker.start_pose`). A sequence that cannot be loaded, or two runs of one (sequence, layout) with
     different backend, resolution or tracking model, raise ``ValueError``.
     """
     from mocap_gym.bench.runner import cached_tracking
@@ -90,13 +94,14 @@ def reference_table(specs: Iterable, progress: bool = False) -> pd.DataFrame:
     chosen: dict[tuple[str, str], object] = {}
     for spec in specs:
         key = (spec.sequence, spec.layout)
-        setting = (spec.source, spec.backend, spec.resolution, spec.model_subject)
+        setting = (spec.source, spec.backend, spec.resolution, spec.model_subject, spec.frames)
         if key in chosen:
             old = chosen[key]
-            if (old.source, old.backend, old.resolution, old.model_subject) != setting:
+            if (old.source, old.backend, old.resolution, old.model_subject, old.frames) != setting:
                 raise ValueError(
                     f"sequence {spec.sequence!r}, layout {spec.layout}: runs differ in source, "
-                    "backend, resolution or tracking model; one reference cannot serve both"
+                    "backend, resolution, tracking model or frames; one reference cannot serve "
+                    "both"
                 )
             continue
         chosen[key] = spec
@@ -111,7 +116,7 @@ def reference_table(specs: Iterable, progress: bool = False) -> pd.DataFrame:
             tracking = cached_tracking(spec)
         except Exception as e:
             raise ValueError(f"sequence {name!r} ({spec.source}) cannot be loaded: {e}") from e
-        parts.append(_reference_rows(tracking, name))
+        parts.append(_reference_rows(tracking, name, spec.frames))
     if not parts:
         return pd.DataFrame({c: pd.Series(dtype=object) for c in REFERENCE_COLUMNS})
     return pd.concat(parts, ignore_index=True)[list(REFERENCE_COLUMNS)]

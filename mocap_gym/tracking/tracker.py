@@ -228,12 +228,7 @@ def _track(
         ]
         if blocks is not None:
             blocks = None  # PSAPF is hierarchical by itself
-    if frames is None:
-        idx = np.arange(len(seq))
-    elif isinstance(frames, slice):
-        idx = np.arange(len(seq))[frames]
-    else:
-        idx = np.asarray(list(frames), dtype=int)
+    idx = frame_indices(len(seq), frames)
     if idx.size == 0:
         raise ValueError("no frames to track")
     if np.any(np.diff(idx) != 1):
@@ -247,9 +242,7 @@ def _track(
     out = {k: np.full(n, np.nan) for k in ("error", "fitness", "best", "wall")}
     evals = np.zeros(n, dtype=np.int64)
     poses = np.zeros((n, 51))
-    estimate = (
-        seq.initial_pose if idx[0] == 0 or seq.poses is None else seq.poses[idx[0] - 1]
-    ).astype(np.float64)
+    estimate = start_pose(seq, int(idx[0]))
     diverged_at, bad_run = None, 0
     bar = None
     if progress:
@@ -305,13 +298,38 @@ def _track(
     )
 
 
-def hold_baseline(sequence: Sequence | Tracking, layout: str = "39") -> np.ndarray:
-    """Per-frame error (mm, eq. 20) of *not tracking*: holding the initial pose on every frame.
+def start_pose(sequence: Sequence, first_frame: int = 0) -> np.ndarray:
+    """The (51,) pose a track whose first frame is ``first_frame`` starts from: the sequence's
+    initial pose for frame 0 (or without ground-truth poses), else the previous frame's truth."""
+    if first_frame == 0 or sequence.poses is None:
+        return np.asarray(sequence.initial_pose, dtype=np.float64).copy()
+    return np.asarray(sequence.poses[first_frame - 1], dtype=np.float64).copy()
 
-    The floor any tracker must beat to have tracked anything; on short or near-static
-    sequences it is low, and a tracker whose fitness optimum is not at the true pose (mask
-    noise, model/subject mismatch) can do worse. (T,) array, NaN where the truth is invalid.
+
+def frame_indices(n: int, frames: range | slice | None) -> np.ndarray:
+    """The frame indices that ``frames`` (None: all, a slice or a range) picks of ``n``."""
+    if frames is None:
+        return np.arange(n)
+    if isinstance(frames, slice):
+        return np.arange(n)[frames]
+    return np.asarray(list(frames), dtype=int)
+
+
+def hold_baseline(
+    sequence: Sequence | Tracking, layout: str = "39", frames: range | slice | None = None
+) -> np.ndarray:
+    """Per-frame error (mm, eq. 20) of *not tracking*: holding the start pose on every frame.
+
+    The start pose is the one :func:`track` would start from over ``frames`` (all frames by
+    default: the initial pose). The floor any tracker must beat to have tracked anything; on
+    short or near-static sequences it is low, and a tracker whose fitness optimum is not at the
+    true pose (mask noise, model/subject mismatch) can do worse. Returns one value per frame of
+    ``frames``, NaN where the truth is invalid.
     """
     tracking = sequence if isinstance(sequence, Tracking) else Tracking(sequence, layout=layout)
     seq = tracking.sequence
-    return np.array([tracking.error_mm(seq.initial_pose, t) for t in range(len(seq))])
+    idx = frame_indices(len(seq), frames)
+    if idx.size == 0:
+        return np.zeros(0)
+    held = start_pose(seq, int(idx[0]))
+    return np.array([tracking.error_mm(held, int(t)) for t in idx])
