@@ -76,3 +76,14 @@ def _registry_clean():
     from optimizers import registry
 
     registry._REGISTRY.pop("one-plus-lambda", None)
+
+
+def test_error_sources(capsys):
+    rows = load("error_sources").main(
+        ["--sequences", "builtin-small/S2_gesturing", "--algorithms", "h-cmaes",
+         "--budget", "60", "--frames", "2", "--seeds", "1"]
+    )  # fmt: skip
+    assert [r["masks"] for r in rows] == ["bgs", "ideal", "model"]
+    assert all(np.isfinite(r["error_mm"]) and r["error_mm"] >= 0 for r in rows)
+    out = capsys.readouterr().out
+    assert "mask IoU bgs vs ideal" in out and "mean error (mm) over sequences" in out
