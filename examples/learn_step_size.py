@@ -8,7 +8,7 @@ evaluated on held-out sequences against CMA-ES's own default step-size adaptatio
 0, which leaves σ to CSA), on both the fitness it was trained on and the marker error in mm it
 never saw, with a Wilcoxon signed-rank test from the bench's statistics.
 
-    python examples/learn_step_size.py                       # ~10 minutes on 2 cores
+    python examples/learn_step_size.py                       # about 2 minutes (117 s measured)
     python examples/learn_step_size.py --generations 2 --popsize 4 --frames 2 --seeds 2  # smoke
 """
 
