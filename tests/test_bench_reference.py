@@ -128,10 +128,14 @@ def test_report_has_the_reference_section(tmp_path: Path) -> None:
     md = write_report(df, tmp_path, references=refs).read_text(encoding="utf-8")
     assert "## Reference floors" in md and "hold (no tracking)" in md
     assert "123.0 / 123.0" in md
-    for name in ("references", "reference_floors", "reference_comparison"):
+    names = ("references", "reference_floors", "reference_comparison")
+    for name in (*names, "reference_comparison_by_sequence"):
         assert (tmp_path / "tables" / f"{name}.csv").is_file()
     comp = pd.read_csv(tmp_path / "tables" / "reference_comparison.csv")
     assert set(comp["treatment"]) == set(st.treatment_labels(ok))
+    per = pd.read_csv(tmp_path / "tables" / "reference_comparison_by_sequence.csv")
+    assert set(per["sequence"]) == set(ok["sequence"])
+    assert per["frames"].sum() == comp["frames"].sum()
     plain = write_report(df, tmp_path / "plain").read_text(encoding="utf-8")
     assert "## Reference floors" not in plain and "hold (no tracking)" not in plain
 

@@ -122,8 +122,13 @@ def reference_table(specs: Iterable, progress: bool = False) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)[list(REFERENCE_COLUMNS)]
 
 
-def compare_with_references(frames: pd.DataFrame, references: pd.DataFrame) -> pd.DataFrame:
-    """Per treatment × layout × budget: the runs' frames read against the reference floors.
+def compare_with_references(
+    frames: pd.DataFrame,
+    references: pd.DataFrame,
+    by: tuple[str, ...] = ("treatment", "layout", "budget"),
+) -> pd.DataFrame:
+    """Per ``by`` group (default treatment × layout × budget; add ``"sequence"`` for one row per
+    sequence): the runs' frames read against the reference floors.
 
     ``frames``: valid result frames with a ``treatment`` column (as the report builds them);
     ``references``: :func:`reference_table`. Columns: ``frames`` (matched frames with a valid
@@ -146,7 +151,7 @@ def compare_with_references(frames: pd.DataFrame, references: pd.DataFrame) -> p
         ),
     )
     m["_err_fit"] = m["error_mm"].where(m["_fits"] == 1.0)
-    g = m.groupby(["treatment", "layout", "budget"], sort=False)
+    g = m.groupby(list(by), sort=False)
     out = g.agg(
         frames=("error_mm", "size"),
         mean_error_mm=("error_mm", "mean"),

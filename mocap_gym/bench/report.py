@@ -561,6 +561,10 @@ def _reference_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) -
     per_seq.to_csv(tables / "reference_floors.csv", index=False)
     comp = compare_with_references(frames, refs)
     comp.to_csv(tables / "reference_comparison.csv", index=False)
+    by_seq = ("treatment", "layout", "budget", "sequence")
+    compare_with_references(frames, refs, by=by_seq).to_csv(
+        tables / "reference_comparison_by_sequence.csv", index=False
+    )
     md += [
         "Per sequence, over the tracked frames: **hold** = holding the initial pose on every "
         "frame (no tracking at all); **truth** = the true pose projected onto the layout, "
@@ -573,7 +577,8 @@ def _reference_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) -
         "share of frames whose estimate fits the masks at least as well as the true pose, and "
         "*error there* their mean error. A negative gap or a large *fits ≥ truth* share with a "
         "large error there means the error comes from the fitness (mask noise, the model's "
-        "shape), not from the search: more evaluations would not remove it.",
+        "shape), not from the search: more evaluations would not remove it. Per sequence: "
+        "`tables/reference_comparison_by_sequence.csv`.",
         "",
     ]
     if comp.empty:
