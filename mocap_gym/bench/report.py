@@ -161,9 +161,16 @@ def _boxplots(frames: pd.DataFrame, budget: int, treatments: list[str], path: Pa
     return _save(fig, path)
 
 
-def _along_sequence(frames: pd.DataFrame, budget: int, treatments: list[str], path: Path) -> Path:
+def _along_sequence(
+    frames: pd.DataFrame,
+    budget: int,
+    treatments: list[str],
+    path: Path,
+    references: pd.DataFrame | None = None,
+) -> Path:
     """Mean error over seeds per frame, one subplot per sequence, one line per treatment
-    (colour) and layout (line style), at one budget."""
+    (colour) and layout (line style), at one budget; with ``references``, the error of holding
+    the start pose as a dotted black line (the y axis stays scaled to the trackers)."""
     sub = frames[frames["budget"] == budget]
     seqs = sorted(sub["sequence"].unique())
     layouts = sorted(sub["layout"].unique())
@@ -189,6 +196,17 @@ def _along_sequence(frames: pd.DataFrame, budget: int, treatments: list[str], pa
         ax.set_title(seq)
         ax.set_xlabel("frame")
         ax.grid(alpha=0.3)
+    if references is not None and len(seqs):
+        top = float(np.nanmax(mean.to_numpy())) if len(mean) else 1.0
+        hold = references.drop_duplicates(["sequence", "frame"]).set_index(["sequence", "frame"])
+        for ax, seq in zip(axes, seqs, strict=False):
+            if seq in hold.index.get_level_values(0):
+                h = hold.loc[seq]["hold_error_mm"]
+                h = h[h.index.isin(sub.loc[sub["sequence"] == seq, "frame"])]
+                ax.plot(
+                    h.index, h.to_numpy(), color="k", ls=":", lw=1.0, label="hold (no tracking)"
+                )
+        axes[0].set_ylim(0.0, 1.05 * top if np.isfinite(top) and top > 0 else None)
     axes[0].set_ylabel("mean error over seeds (mm)")
     _legend_outside(fig, axes)
     fig.suptitle(f"Error along the sequence, {budget} evaluations per frame")
@@ -492,7 +510,9 @@ def write_report(
             p = _boxplots(frames, b, treatments, figures / f"boxplot_budget{b}.png")
             md += [f"![Box plots, budget {b}](figures/{p.name})", ""]
         b_top = budgets[-1]
-        p = _along_sequence(frames, b_top, treatments, figures / "error_along_sequence.png")
+        p = _along_sequence(
+            frames, b_top, treatments, figures / "error_along_sequence.png", references
+        )
         md += [
             f"### Error along the sequence (budget {b_top}, mean over seeds)",
             "",
