@@ -51,7 +51,8 @@ def test_reference_table_matches_the_definitions(toy) -> None:
         tr = Tracking(toy, layout=layout)
         np.testing.assert_allclose(r["hold_error_mm"], hold_baseline(tr))
         # the masks are the model's own ideal silhouettes: the full truth fits exactly
-        truth = tr.layout.project(toy.poses)
+        lay = tr.layout  # the reachable truth: the other DOF held at the start pose
+        truth = lay.to_full(lay.from_full(toy.poses), base=toy.initial_pose)
         expect = [tr.problem(t, truth[t], 1).start_fitness for t in range(len(toy))]
         np.testing.assert_allclose(r["truth_fitness"], expect, atol=1e-12)
         held = [tr.problem(t, toy.initial_pose, 1).start_fitness for t in range(len(toy))]
@@ -61,9 +62,12 @@ def test_reference_table_matches_the_definitions(toy) -> None:
     # the frame-0 start is the truth: holding it costs nothing there, and later frames move
     assert full["hold_error_mm"].iloc[0] == pytest.approx(0.0, abs=1e-9)
     assert (full["hold_error_mm"].iloc[1:] > 1.0).all()
-    # 28 DOF cannot express the toy motion's every joint: its projected truth has an error
-    low = refs[refs["layout"] == "28"]
-    assert (low["truth_error_mm"] > 0.5).all() and (low["truth_fitness"] > 0.0).all()
+    # 28 DOF cannot follow every joint of the toy motion: once the other DOF have moved away
+    # from the start pose (where the runs hold them) its reachable truth has an error
+    low = refs[refs["layout"] == "28"].sort_values("frame")
+    assert low["truth_error_mm"].iloc[0] == pytest.approx(0.0, abs=1e-9)
+    assert (low["truth_error_mm"].iloc[1:] > 0.5).all()
+    assert (low["truth_fitness"].iloc[1:] > 0.0).all()
 
 
 def test_references_without_a_true_pose(toy) -> None:

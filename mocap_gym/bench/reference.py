@@ -13,9 +13,11 @@ hold_error_mm     eq. 20 error of *not tracking*: the runs' start pose (the init
                   (:func:`mocap_gym.tracking.tracker.hold_baseline`). A tracker that does not
                   beat it has not followed the motion.
 hold_fitness      fitness (eq. 5) of that held pose
-truth_error_mm    eq. 20 error of the true pose projected onto the layout (the DOF outside it
-                  at rest): what the layout itself costs; NaN without a true pose (real data)
-truth_fitness     fitness of that projected true pose; NaN without a true pose
+truth_error_mm    eq. 20 error of the *reachable truth*: the true values of the layout's DOF,
+                  the other DOF where every run holds them (at the start pose, since an
+                  estimate takes them from its start): what the layout itself costs; NaN
+                  without a true pose (real data)
+truth_fitness     fitness of that reachable truth; NaN without a true pose
 ================  =============================================================================
 
 Reading a run against them (:func:`compare_with_references`): an estimate that fits the masks
@@ -58,7 +60,10 @@ def _reference_rows(tracking, sequence_name: str, frames: tuple | None) -> pd.Da
     hold_fit = np.empty(n)
     truth_err = np.full(n, np.nan)
     truth_fit = np.full(n, np.nan)
-    truth = None if seq.poses is None else tracking.layout.project(np.asarray(seq.poses))
+    # the truth as the runs can reach it: the layout's DOF true, the others where every run
+    # holds them (at the start pose: an estimate takes the DOF outside the layout from its start)
+    lay = tracking.layout
+    truth = None if seq.poses is None else lay.to_full(lay.from_full(seq.poses), base=hold)
     for i, t in enumerate(idx):
         ok = truth is not None and np.all(np.isfinite(truth[t]))
         poses = np.stack([hold, truth[t]]) if ok else hold[None]

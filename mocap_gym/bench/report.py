@@ -587,7 +587,8 @@ def _reference_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) -
     )
     md += [
         "Per sequence, over the tracked frames: **hold** = holding the initial pose on every "
-        "frame (no tracking at all); **truth** = the true pose projected onto the layout, "
+        "frame (no tracking at all); **truth** = the true pose as the runs can reach it (the "
+        "layout's DOF true, the others held at the start pose as every run holds them), "
         "scored by the same fitness (backend, resolution, tracking model) as the runs. "
         "Errors in mm (Eq. 20), fitness as Eq. 5 (lower is better).",
         "",
