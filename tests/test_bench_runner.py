@@ -272,6 +272,7 @@ def test_cli_run_report_list(
     assert bench_main(["report", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "## Friedman" in printed and f"report: {out / 'report' / 'report.md'}" in printed
+    assert "## Reference floors" in printed
     md = (out / "report" / "report.md").read_text(encoding="utf-8")
     assert "## Reference floors" in md and "hold (no tracking)" in md
     assert bench_main(["list"]) == 0

@@ -228,7 +228,14 @@ def register_report(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-_PRINTED_SECTIONS = ("## Data", "## Findings", "## Friedman", "## Wilcoxon", "## Failed runs")
+_PRINTED_SECTIONS = (
+    "## Data",
+    "## Findings",
+    "## Reference floors",
+    "## Friedman",
+    "## Wilcoxon",
+    "## Failed runs",
+)
 
 
 def _key_sections(md: str, max_lines: int = 40) -> str:
