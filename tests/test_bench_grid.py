@@ -68,7 +68,10 @@ def test_presets_ship_and_paper_is_the_spec_grid() -> None:
     assert smoke.frame_range() == (0, 2)
 
 
-@pytest.mark.parametrize(("name", "runs"), [("paper", 12960), ("quick", 144), ("smoke", 4)])
+@pytest.mark.parametrize(
+    ("name", "runs"),
+    [("paper", 12960), ("quick", 144), ("smoke", 4), ("zoo39", 360), ("full39", 144), ("cmu", 432)],
+)
 def test_presets_validate_without_loading_sequences(name: str, runs: int) -> None:
     grid = Grid.preset(name).validate()
     ids = {r.run_id for r in grid.runs()}
