@@ -13,6 +13,7 @@ from mocap_gym.body.mesh import load_body
 from mocap_gym.datasets import suites
 from mocap_gym.datasets.suites import (
     CMU_CLIPS,
+    generate_suite,
     get_sequence,
     sequence_motion,
     sequence_names,
@@ -248,3 +249,18 @@ def test_cmu_small_sequence_generates(tmp_path):
     assert len(seq) == 10
     assert seq.metadata["motion"]["source"] == "cmu:07_01.bvh"
     assert 0.6 <= seq.metadata["mask_quality"]["iou_mean"] <= 0.99
+
+
+def test_generate_suite_in_parallel_matches_serial(tmp_path: Path) -> None:
+    _gl_or_skip()
+    par = generate_suite("builtin-small", cache_dir=tmp_path, workers=2)
+    assert [s.name for s in par] == sequence_names("builtin-small")
+    for name in ("builtin-small/S1_walking", "builtin-small/S3_gesturing"):
+        p = next(s for s in par if s.name == name)
+        s = get_sequence(name)  # the session's cache, generated in one process
+        assert Path(p.path).parent == tmp_path / "builtin-small"
+        np.testing.assert_array_equal(p.markers, s.markers)
+        np.testing.assert_array_equal(p.poses, s.poses)
+        assert all(np.array_equal(p.masks(t), s.masks(t)) for t in range(len(s)))
+    with pytest.raises(ValueError, match="workers must be >= 1"):
+        generate_suite("builtin-small", cache_dir=tmp_path, workers=0)

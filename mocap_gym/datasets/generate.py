@@ -4,6 +4,7 @@ Two forms::
 
     # a whole suite (or one of its sequences) into the cache, or copied to --out
     python -m mocap_gym.data generate --suite builtin-small
+    python -m mocap_gym.data generate --suite builtin-full --workers 8   # 8 processes
     python -m mocap_gym.data generate --suite cmu-full --motions ../shared/motions --out data/
     python -m mocap_gym.data generate --sequence builtin-small/S2_boxing
 
@@ -68,6 +69,12 @@ def add_generate_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentPar
     what.add_argument("--motion", type=Path, help="custom: a motion file (.bvh, or .amc + .asf)")
     p.add_argument("--motions", type=Path, help="folder of the CMU clips (cmu suites)")
     p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="suites: generate the missing sequences in this many processes (default 1)",
+    )
+    p.add_argument(
         "--cache", type=Path, help="cache folder (default $MOCAP_GYM_CACHE or ~/.cache/mocap_gym)"
     )
     p.add_argument(
@@ -107,7 +114,9 @@ def _suite(args: argparse.Namespace) -> int:
 
     progress = not args.quiet
     if args.suite is not None:
-        seqs = generate_suite(args.suite, args.cache, args.motions, progress=progress)
+        seqs = generate_suite(
+            args.suite, args.cache, args.motions, progress=progress, workers=args.workers
+        )
     else:
         seqs = [get_sequence(args.sequence, args.cache, args.motions, progress=progress)]
     for s in seqs:
