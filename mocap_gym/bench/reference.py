@@ -91,8 +91,9 @@ def reference_table(specs: Iterable, progress: bool = False) -> pd.DataFrame:
     """The reference floors of the (sequence, layout) pairs of ``specs`` (grid ``RunSpec``s).
 
     One row per (sequence, layout, frame) over the frames the grid tracks; the held pose is the
-    one those runs start from (:func:`mocap_gym.tracking.tracker.start_pose`). A sequence that cannot be loaded, or two runs of one (sequence, layout) with
-    different backend, resolution or tracking model, raise ``ValueError``.
+    one those runs start from (:func:`mocap_gym.tracking.tracker.start_pose`). A sequence that
+    cannot be loaded, or two runs of one (sequence, layout) with different source, backend,
+    resolution, tracking model or frames, raise ``ValueError``.
     """
     from mocap_gym.bench.runner import cached_tracking
 
