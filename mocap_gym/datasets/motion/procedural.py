@@ -22,6 +22,10 @@ ankle dorsi  0%: 0, 7%: −5 (loading response), 30%: 5, 48%: 10 (terminal stanc
              62%: −15 (toe off), 75%: −5, 87%: 0, 100%: 0
 ============ ======================================================================
 
+Caveat: these key points were entered from the published curves as recalled, not digitised
+from the books' tables; they reproduce the curves' shape and peaks to within a few degrees at
+best. Check them before relying on exact values.
+
 They are interpolated by a periodic cubic spline and represented as a 6-harmonic Fourier series
 (least squares; residual at the key points under 2°). The right leg runs half a cycle behind the
 left. Arms swing opposite to the legs (shoulder flexion ±12° from the opposite hip), elbows
