@@ -23,8 +23,8 @@ ankle dorsi  0%: 0, 7%: −5 (loading response), 30%: 5, 48%: 10 (terminal stanc
 ============ ======================================================================
 
 Caveat: these key points were entered from the published curves as recalled, not digitised
-from the books' tables; they reproduce the curves' shape and peaks to within a few degrees at
-best. Check them before relying on exact values.
+from the books' tables, and have not been checked against them: check them before relying on
+exact values.
 
 They are interpolated by a periodic cubic spline and represented as a 6-harmonic Fourier series
 (least squares; residual at the key points under 2°). The right leg runs half a cycle behind the
