@@ -187,7 +187,11 @@ def cmd_run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     if args.report:
-        cmd_report(argparse.Namespace(dir=args.out, report_dir=None, alpha=0.05, title=None))
+        cmd_report(
+            argparse.Namespace(
+                dir=args.out, report_dir=None, alpha=0.05, title=None, no_references=False
+            )
+        )
     return status
 
 
@@ -285,7 +289,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     meta = read_grid_json(args.dir) or {}
     name = meta.get("grid", {}).get("name", "")
     title = args.title or (f"mocap_gym benchmark: grid {name!r}" if name else "mocap_gym benchmark")
-    refs = None if getattr(args, "no_references", False) else _references(df, meta)
+    refs = None if args.no_references else _references(df, meta)
     path = write_report(
         df,
         args.report_dir or Path(args.dir) / "report",
@@ -390,5 +394,7 @@ def default_job(out: Path = DEFAULT_OUT) -> int:
     status = cmd_run(parser.parse_args(["run", "--preset", "quick", "--out", str(out)]))
     if status == 2:
         return status
-    rep = cmd_report(argparse.Namespace(dir=out, report_dir=None, alpha=0.05, title=None))
+    rep = cmd_report(
+        argparse.Namespace(dir=out, report_dir=None, alpha=0.05, title=None, no_references=False)
+    )
     return status or rep

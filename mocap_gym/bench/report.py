@@ -436,8 +436,8 @@ def write_report(
             piv = piv.reset_index().merge(hold, on=["layout", "sequence"], how="left")
             piv = piv.set_index(["layout", "budget", "sequence"]).fillna("–")
             note = (
-                " Last column: holding the initial pose on every frame (no tracking), same "
-                "frames; see the reference floors below."
+                " Last column: holding the runs' start pose on every frame (no tracking), "
+                "same frames; see the reference floors below."
             )
         md += [
             "Cells: mean / median error per frame (mm) over all valid frames of all seeds "
@@ -546,10 +546,15 @@ def write_report(
     return path
 
 
+def _tracked_references(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
+    """The reference rows of the (sequence, layout, frame) triples the runs tracked."""
+    keys = ["sequence", "layout", "frame"]
+    return refs.merge(frames[keys].drop_duplicates(), on=keys, how="inner")
+
+
 def _hold_cells(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
     """ "mean / median" hold error per (layout, sequence) over the frames the runs tracked."""
-    tracked = frames[["sequence", "layout", "frame"]].drop_duplicates()
-    h = refs.merge(tracked, on=["sequence", "layout", "frame"], how="inner")
+    h = _tracked_references(frames, refs)
     g = h.groupby(["layout", "sequence"])["hold_error_mm"].agg(["mean", "median"]).reset_index()
     g["hold (no tracking)"] = (
         g["mean"].map("{:.1f}".format) + " / " + g["median"].map("{:.1f}".format)
@@ -565,10 +570,9 @@ def _reference_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) -
     refs.to_csv(tables / "references.csv", index=False)
     if frames.empty:
         return [*md, "_No valid frame to compare._", ""]
-    tracked = frames[["sequence", "layout", "frame"]].drop_duplicates()
-    floors = refs.merge(tracked, on=["sequence", "layout", "frame"], how="inner")
     per_seq = (
-        floors.groupby(["layout", "sequence"])
+        _tracked_references(frames, refs)
+        .groupby(["layout", "sequence"])
         .agg(
             frames=("frame", "size"),
             hold_error_mm=("hold_error_mm", "mean"),
@@ -586,8 +590,8 @@ def _reference_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) -
         tables / "reference_comparison_by_sequence.csv", index=False
     )
     md += [
-        "Per sequence, over the tracked frames: **hold** = holding the initial pose on every "
-        "frame (no tracking at all); **truth** = the true pose as the runs can reach it (the "
+        "Per sequence, over the tracked frames: **hold** = holding the runs' start pose on "
+        "every frame (no tracking at all); **truth** = the true pose as the runs can reach it (the "
         "layout's DOF true, the others held at the start pose as every run holds them), "
         "scored by the same fitness (backend, resolution, tracking model) as the runs. "
         "Errors in mm (Eq. 20), fitness as Eq. 5 (lower is better).",
