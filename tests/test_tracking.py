@@ -18,7 +18,7 @@ def tracking(toy_sequence):
 
 
 def test_track_reports_every_frame(tracking, toy_sequence):
-    res = track(tracking, "cmaes", budget=60, seed=0)
+    res = track(tracking, "cmaes", protocol="paper", budget=60, seed=0)
     n = len(toy_sequence)
     assert res.frames.tolist() == list(range(n))
     assert (res.evaluations == 60).all()
@@ -32,24 +32,24 @@ def test_track_reports_every_frame(tracking, toy_sequence):
 
 
 def test_same_seed_same_track(tracking):
-    a = track(tracking, "pso", budget=40, seed=3)
-    b = track(tracking, "pso", budget=40, seed=3)
-    c = track(tracking, "pso", budget=40, seed=4)
+    a = track(tracking, "pso", protocol="paper", budget=40, seed=3)
+    b = track(tracking, "pso", protocol="paper", budget=40, seed=3)
+    c = track(tracking, "pso", protocol="paper", budget=40, seed=4)
     np.testing.assert_array_equal(a.poses, b.poses)
     assert not np.array_equal(a.poses, c.poses)
 
 
 def test_frames_are_independent_of_scheduling(tracking):
     # frame 2 started from the same pose with the same seed gives the same estimate
-    full = track(tracking, "de", budget=30, seed=1)
-    part = track(tracking, "de", budget=30, seed=1, frames=range(0, 3))
+    full = track(tracking, "de", protocol="paper", budget=30, seed=1)
+    part = track(tracking, "de", protocol="paper", budget=30, seed=1, frames=range(0, 3))
     np.testing.assert_array_equal(full.poses[:3], part.poses)
     assert frame_rng(1, 2).integers(1 << 30) == frame_rng(1, 2).integers(1 << 30)
 
 
 def test_estimate_starts_from_previous_frame(tracking, toy_sequence):
     # a zero-budget-like run: random search with 1 evaluation can only move within the box
-    res = track(tracking, "random", budget=1, seed=0)
+    res = track(tracking, "random", protocol="paper", budget=1, seed=0)
     radius = tracking.layout.radius
     prev = np.vstack([toy_sequence.initial_pose, res.poses[:-1]])
     step = tracking.layout.from_full(res.poses) - tracking.layout.from_full(prev)
@@ -57,37 +57,45 @@ def test_estimate_starts_from_previous_frame(tracking, toy_sequence):
 
 
 def test_hierarchical_and_psapf(tracking):
-    h = track(tracking, "h-cmaes", budget=60, seed=0)
+    h = track(tracking, "h-cmaes", protocol="paper", budget=60, seed=0)
     assert h.hierarchical
     assert h.optimizer == "h-cmaes"
     assert (h.evaluations == 60).all()
-    p = track(tracking, "psapf", budget=60, seed=0)
+    p = track(tracking, "psapf", protocol="paper", budget=60, seed=0)
     assert (p.evaluations == 60).all()
     with pytest.raises(ValueError, match="already hierarchical"):
-        track(tracking, "h-pso", budget=60, hierarchy="paper")
+        track(tracking, "h-pso", protocol="paper", budget=60, hierarchy="paper")
 
 
 def test_divergence_is_reported(tracking):
-    res = track(tracking, "random", budget=5, seed=0, divergence_mm=0.0, divergence_frames=2)
+    res = track(
+        tracking,
+        "random",
+        protocol="paper",
+        budget=5,
+        seed=0,
+        divergence_mm=0.0,
+        divergence_frames=2,
+    )
     assert res.diverged_at == 0
     assert "DIVERGED" in res.summary()
-    ok = track(tracking, "random", budget=5, seed=0, divergence_mm=1e9)
+    ok = track(tracking, "random", protocol="paper", budget=5, seed=0, divergence_mm=1e9)
     assert ok.diverged_at is None
 
 
 def test_bad_input(tracking):
     with pytest.raises(ValueError, match="close matches: cmaes"):
-        track(tracking, "cmaess", budget=10)
+        track(tracking, "cmaess", protocol="paper", budget=10)
     with pytest.raises(ValueError, match="option"):
-        track(tracking, "cmaes", {"sigma": 0.3}, budget=10)
+        track(tracking, "cmaes", {"sigma": 0.3}, protocol="paper", budget=10)
     with pytest.raises(ValueError, match="consecutive"):
-        track(tracking, "cmaes", budget=10, frames=[0, 2])
+        track(tracking, "cmaes", protocol="paper", budget=10, frames=[0, 2])
     with pytest.raises(ValueError, match="budget"):
-        track(tracking, "cmaes", budget=0)
+        track(tracking, "cmaes", protocol="paper", budget=0)
 
 
 def test_exports(tmp_path, tracking, toy_sequence):
-    res = track(tracking, "random", budget=3, seed=0)
+    res = track(tracking, "random", protocol="paper", budget=3, seed=0)
     csv = export_csv(tmp_path / "joints.csv", tracking.body, res.poses, res.frames)
     df = pd.read_csv(csv)
     assert len(df) == len(toy_sequence)
