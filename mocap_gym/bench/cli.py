@@ -97,6 +97,13 @@ def register_run(subparsers: Any) -> argparse.ArgumentParser:
     src.add_argument("--preset", help="a shipped grid (see `list presets`): paper, quick, smoke")
     src.add_argument("--config", type=Path, help="a grid file (.toml, .yaml)")
     p.add_argument("--out", type=Path, required=True, help="results folder")
+    p.add_argument(
+        "--protocol",
+        action="append",
+        default=None,
+        help="run under this tracking protocol (a name of `list protocols` or a TOML file) instead "
+        "of the grid's; repeat it for several",
+    )
     p.add_argument("--executor", choices=EXECUTORS, default="process", help="where runs execute")
     p.add_argument(
         "--workers", type=int, default=None, help="processes / dask workers (default: all cores)"
@@ -127,13 +134,20 @@ def _load_grid(args: argparse.Namespace):
     from mocap_gym.bench.grid import Grid
     from mocap_gym.bench.runner import grid_from_dir
 
+    protocols = getattr(args, "protocol", None)
     if args.preset:
-        return Grid.preset(args.preset)
-    if args.config:
-        return Grid.load(args.config)
-    if args.resume:
+        grid = Grid.preset(args.preset)
+    elif args.config:
+        grid = Grid.load(args.config)
+    elif args.resume:
+        if protocols:
+            raise ValueError("--protocol changes the grid; it does not go with --resume alone")
         return grid_from_dir(args.out)
-    raise ValueError("say which grid to run: --preset NAME, --config FILE, or --resume --out DIR")
+    else:
+        raise ValueError(
+            "say which grid to run: --preset NAME, --config FILE, or --resume --out DIR"
+        )
+    return grid.replace(protocols=protocols) if protocols else grid
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -334,7 +348,10 @@ def register_list(subparsers: Any) -> argparse.ArgumentParser:
         "(with their options) and the sequences of the suites.",
     )
     p.add_argument(
-        "what", nargs="?", choices=("presets", "optimizers", "sequences"), help="only this part"
+        "what",
+        nargs="?",
+        choices=("presets", "protocols", "optimizers", "sequences"),
+        help="only this part",
     )
     p.set_defaults(func=cmd_list)
     return p
@@ -353,6 +370,12 @@ def cmd_list(args: argparse.Namespace) -> int:
             except GridError:
                 n = "? runs (its sequences are not available)"
             print(f"  {name:8s} {n:>12s}  {g.description}")
+    if what in (None, "protocols"):
+        from mocap_gym.problem import DEFAULT_PROTOCOL, PROTOCOLS
+
+        print(f"protocols (run --protocol NAME; the default is {DEFAULT_PROTOCOL}):")
+        for name, proto in PROTOCOLS.items():
+            print(f"  {name:8s} {proto.description}")
     if what in (None, "optimizers"):
         import optimizers
 

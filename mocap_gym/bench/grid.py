@@ -64,6 +64,8 @@ from typing import Any
 
 import numpy as np
 
+from mocap_gym.problem.protocol import DEFAULT_PROTOCOL
+
 __all__ = [
     "FORMAT_VERSION",
     "Algorithm",
@@ -84,6 +86,7 @@ FORMAT_VERSION = 1
 
 HIER_PREFIX = "h-"
 _GRID_KEYS = {
+    "protocols",
     "name",
     "description",
     "algorithms",
@@ -315,6 +318,16 @@ class RunSpec:
     resolution: tuple[int, int] | None
     frames: tuple[int, int | None] | None
     model_subject: str
+    protocol: str = "paper"  # the protocol's name (written in the results)
+    protocol_json: str = ""  # its content, canonical JSON (what the worker runs)
+
+    def protocol_object(self):
+        """The :class:`~mocap_gym.problem.Protocol` this run is measured under."""
+        from mocap_gym.problem import Protocol, get_protocol
+
+        if not self.protocol_json:
+            return get_protocol(self.protocol)
+        return Protocol.from_dict(json.loads(self.protocol_json), f"protocol of run {self.run_id}")
 
     @property
     def hierarchical(self) -> bool:
@@ -383,7 +396,8 @@ class Grid:
     backend          str                      "fast"          rendering backend
     resolution       (int, int) | None        None            working (width, height); None: native
     frames           int | (int, int) | None  None            first N frames / [start, stop) / all
-    model_subject    str                      "sequence"      see :class:`~mocap_gym.envs.problem.Tracking`
+    model_subject    str                      "sequence"      see :class:`~mocap_gym.problem.SequenceProblem`
+    protocols        list[str | table]        ["fair"]        tracking protocols: names, TOML paths or tables
     name             str                      "custom"        a label (not part of run identity)
     description      str                      ""              free text
     ===============  =======================  ==============  ==========================================
@@ -399,10 +413,29 @@ class Grid:
     resolution: tuple[int, int] | None = None
     frames: int | tuple[int, int | None] | None = None
     model_subject: str = "sequence"
+    protocols: list[Any] = field(default_factory=lambda: [DEFAULT_PROTOCOL])
     name: str = "custom"
     description: str = ""
 
     def __post_init__(self) -> None:
+        from mocap_gym.problem import Protocol, resolve_protocol
+
+        if isinstance(self.protocols, str | Mapping | Protocol):
+            self.protocols = [self.protocols]
+        resolved, bad = [], []
+        for p in self.protocols or []:
+            try:
+                resolved.append(resolve_protocol(p))
+            except ValueError as e:
+                bad.append(str(e))
+        if bad:
+            raise GridError(bad)
+        if not resolved:
+            raise GridError(["the grid needs at least one protocol (e.g. protocols = ['fair'])"])
+        names = [p.name for p in resolved]
+        if len(set(names)) != len(names):
+            raise GridError([f"protocol names must differ within a grid, got {names}"])
+        self.protocols = resolved
         if isinstance(self.algorithms, str | Mapping):
             self.algorithms = [self.algorithms]
         problems = []
@@ -498,6 +531,7 @@ class Grid:
             "seed": int(self.seed),
             "backend": self.backend,
             "model_subject": self.model_subject,
+            "protocols": [p.to_dict() for p in self.protocols],
         }
         if self.resolution is not None:
             out["resolution"] = list(self.resolution)
@@ -552,8 +586,15 @@ class Grid:
         return out
 
     def runs(self) -> list[RunSpec]:
-        """Every run, in a fixed order (algorithm, layout, budget, sequence, seed)."""
+        """Every run, in a fixed order (protocol, algorithm, layout, budget, sequence, seed)."""
+        out = []
+        for protocol in self.protocols:
+            out += self._runs(protocol)
+        return out
+
+    def _runs(self, protocol) -> list[RunSpec]:
         context = self.context()
+        proto_json = _canonical_json(protocol.to_dict())
         fr = self.frame_range()
         seqs = self.expanded_sequences()
         out = []
@@ -569,6 +610,7 @@ class Grid:
                                 "budget": int(budget),
                                 "sequence": ref,
                                 "seed": int(s),
+                                "protocol": proto_json,
                             }
                             digest = _identity(coords, context)
                             out.append(
@@ -587,6 +629,8 @@ class Grid:
                                     resolution=self.resolution,
                                     frames=fr,
                                     model_subject=self.model_subject,
+                                    protocol=protocol.name,
+                                    protocol_json=proto_json,
                                 )
                             )
         return out
@@ -594,13 +638,15 @@ class Grid:
     def size(self) -> dict[str, int]:
         n_seq = len(self.expanded_sequences())
         n = (
-            len(self.algorithms)
+            len(self.protocols)
+            * len(self.algorithms)
             * len(self.layouts)
             * len(self.budgets)
             * n_seq
             * len(self.seed_indices())
         )
         return {
+            "protocols": len(self.protocols),
             "algorithms": len(self.algorithms),
             "layouts": len(self.layouts),
             "budgets": len(self.budgets),
@@ -716,8 +762,6 @@ class Grid:
     def _check_algorithms(self, layouts: Iterable[Any]) -> list[str]:
         """Build each optimizer once per (layout, budget) with its options; collect the errors."""
         import optimizers
-        from mocap_gym.body.layouts import PAPER_HIERARCHY
-        from optimizers.hierarchical import apportion
 
         problems: list[str] = []
         layouts = list(layouts)
@@ -754,50 +798,19 @@ class Grid:
             seen: set[str] = set()
             for layout in layouts:
                 for budget in budgets:
-                    msg = self._try_build(
-                        optimizers, apportion, PAPER_HIERARCHY, algo, layout, budget
-                    )
+                    msg = self._try_build(algo, layout, budget)
                     if msg and msg not in seen:
                         seen.add(msg)
                         problems.append(msg)
         return problems
 
-    @staticmethod
-    def _try_build(
-        optimizers, apportion, hierarchy, algo: Algorithm, layout, budget: int
-    ) -> str | None:
-        dim = layout.dim
-        opts = dict(algo.options)
-        hierarchical = algo.hierarchical
-        if algo.optimizer == "psapf" and "partitions" not in opts:
-            # as the tracker does: PSAPF partitions the space like the hierarchy, by itself
-            opts["partitions"] = [b.tolist() for b in layout.blocks(hierarchy)]
-            hierarchical = False
+    def _try_build(self, algo: Algorithm, layout, budget: int) -> str | None:
+        from mocap_gym.problem import validate_algorithm
+
         where = f"{algo.name!r} with options {algo.options_json} on the {layout.name}-DOF layout at budget {budget}"
-        try:
-            if not hierarchical:
-                optimizers.make(
-                    algo.optimizer, dim=dim, budget=budget, rng=0, x0=np.zeros(dim), **opts
-                )
-                return None
-            blocks = layout.blocks(hierarchy)
-            optimizers.make(
-                algo.optimizer,
-                dim=dim,
-                budget=budget,
-                rng=0,
-                x0=np.zeros(dim),
-                hierarchy=blocks,
-                **opts,
-            )
-            for block, share in zip(blocks, apportion(budget, [1.0] * len(blocks)), strict=True):
-                if share < 1:
-                    return (
-                        f"{where}: the hierarchy's {len(blocks)} steps get less than one "
-                        "evaluation each; raise the budget"
-                    )
-                n = len(block)
-                optimizers.make(algo.optimizer, dim=n, budget=share, rng=0, x0=np.zeros(n), **opts)
-        except (ValueError, TypeError) as e:
-            return f"{where} cannot be built: {e}"
+        for protocol in self.protocols:
+            try:
+                validate_algorithm(algo.name, layout.name, budget, protocol, dict(algo.options))
+            except (ValueError, TypeError) as e:
+                return f"{where} under protocol {protocol.name!r} cannot be built: {e}"
         return None

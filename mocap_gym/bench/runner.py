@@ -83,6 +83,7 @@ COLUMNS: tuple[str, ...] = (
     "best_fitness",
     "rng_seed",
     "sequence_ref",
+    "protocol",
 )
 GRID_JSON = "grid.json"
 RUNS = "runs"
@@ -121,16 +122,22 @@ def _caches() -> tuple[_LRU, _LRU]:
 
 
 def cached_tracking(spec: RunSpec):
-    """The :class:`~mocap_gym.envs.problem.Tracking` of ``spec`` (cached in this thread)."""
-    from mocap_gym.envs.problem import Tracking
+    """The :class:`~mocap_gym.problem.SequenceProblem` of ``spec`` under its protocol (cached
+    in this thread)."""
+    from mocap_gym.problem import sequence_problem
 
     sequences, trackings = _caches()
-    key = (spec.source, spec.layout, spec.backend, spec.resolution, spec.model_subject)
+    p = spec.protocol_object()
+    key = (
+        spec.source, spec.layout, spec.backend, spec.resolution, spec.model_subject,
+        p.rotation_radius, p.translation_radius, p.fitness, p.geometry,
+    )  # fmt: skip
 
     def make():
         seq = sequences.get(spec.source, lambda: load_sequence(spec.source))
-        return Tracking(
+        return sequence_problem(
             seq,
+            p,
             layout=spec.layout,
             backend=spec.backend,
             resolution=spec.resolution,
@@ -167,6 +174,7 @@ def failed_table(spec: RunSpec, tb: str, wall_s: float = float("nan")) -> pd.Dat
             "best_fitness": [np.nan],
             "rng_seed": np.array([spec.rng_seed], dtype=np.int64),
             "sequence_ref": [spec.sequence_ref],
+            "protocol": [spec.protocol],
         }
     )
     return df[list(COLUMNS)]
@@ -183,6 +191,7 @@ def execute_run(spec: RunSpec, progress: bool = False) -> pd.DataFrame:
             tracking,
             spec.optimizer,
             json.loads(spec.options),
+            protocol=spec.protocol_object(),
             layout=spec.layout,
             budget=spec.budget,
             hierarchy="paper" if spec.hierarchical else None,
@@ -207,6 +216,7 @@ def execute_run(spec: RunSpec, progress: bool = False) -> pd.DataFrame:
             "best_fitness": np.asarray(res.best_fitness, dtype=np.float64),
             "rng_seed": np.full(n, spec.rng_seed, dtype=np.int64),
             "sequence_ref": [spec.sequence_ref] * n,
+            "protocol": [spec.protocol] * n,
         }
     )
     return df[list(COLUMNS)]
@@ -355,7 +365,9 @@ def load_results(out: str | os.PathLike[str]) -> pd.DataFrame:
 
     # one dataset scan: far faster than a read per file for the 12,960 runs of the paper grid
     df = pads.dataset([str(p) for p in files], format="parquet").to_table().to_pandas()
-    keys = ["algorithm", "options", "layout", "budget", "sequence", "seed", "frame"]
+    if "protocol" not in df.columns:  # results from before protocols were data
+        df["protocol"] = "paper"
+    keys = ["protocol", "algorithm", "options", "layout", "budget", "sequence", "seed", "frame"]
     return df.sort_values(keys, kind="stable").reset_index(drop=True)
 
 

@@ -8,10 +8,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from mocap_gym.body.layouts import PAPER_HIERARCHY
 from mocap_gym.datasets.sequence import Sequence
-from mocap_gym.envs.episodes import SequenceEpisodes
-from mocap_gym.tracking.tracker import frame_rng, make_frame_optimizer
+from mocap_gym.envs.episodes import SequenceEpisodes, check_int, problem_args
+from mocap_gym.problem import FrameSolver, Protocol
 
 #: knob name → (attribute on the optimizer, low, high). Values are natural units.
 KNOBS: dict[str, dict[str, tuple[str, float, float]]] = {
@@ -119,9 +118,11 @@ class ControlEnv(SequenceEpisodes, gym.Env):
     | reward | str | "final" | "final" or "shaped" |
     | model_subject | str | "sequence" | tracking body (see Frame-v0) |
     | blas_threads | int or None | 1 | limit this process's BLAS threads (None: leave alone) |
+    | protocol | str or Protocol | "fair" | the tracking protocol: radii, fitness, first population, estimate, elitism, state carried between frames (``mocap_gym.problem.PROTOCOLS``) |
 
     ## Version History
-    * v0: initial version.
+    * v0: initial version; ``protocol`` added (each frame's optimizer is built, and its
+      estimate chosen, as the protocol says).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
@@ -140,6 +141,7 @@ class ControlEnv(SequenceEpisodes, gym.Env):
         reward: str = "final",
         model_subject: str = "sequence",
         blas_threads: int | None = 1,
+        protocol: str | Protocol | None = None,
     ) -> None:
         if blas_threads is not None:
             # the optimizers' matrices are tiny (CMA-ES: D×D); BLAS threads only slow them down
@@ -154,19 +156,27 @@ class ControlEnv(SequenceEpisodes, gym.Env):
             raise ValueError(f"episode must be 'frame' or 'sequence', got {episode!r}")
         if reward not in ("final", "shaped"):
             raise ValueError(f"reward must be 'final' or 'shaped', got {reward!r}")
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"options must be a dict of optimizer options, got {options!r}")
+        if not isinstance(hierarchical, bool | np.bool_):
+            raise ValueError(f"hierarchical must be True or False, got {hierarchical!r}")
         self.optimizer = optimizer
         self.options = dict(options or {})
         self.hierarchical = bool(hierarchical)
-        self.budget = int(budget)
+        self.budget = check_int("budget (evaluations per frame)", budget, 1)
         self.episode = episode
         self.reward_mode = reward
-        self._init_sequences(
-            sequences,
-            dict(
-                layout=layout, backend=backend, resolution=resolution, model_subject=model_subject
-            ),
+        self.protocol, args = problem_args(
+            protocol,
+            None,
+            None,
+            layout=layout,
+            backend=backend,
+            resolution=resolution,
+            model_subject=model_subject,
         )
-        tracking = self._tracking(0)
+        self._init_sequences(sequences, args)
+        self._solvers: dict[int, FrameSolver] = {}
         self.knobs = dict(KNOBS[optimizer])
         low = [lo for _, lo, _ in self.knobs.values()]
         high = [hi for _, _, hi in self.knobs.values()]
@@ -177,23 +187,21 @@ class ControlEnv(SequenceEpisodes, gym.Env):
         self._low, self._high = np.array(low), np.array(high)
         self.action_space = spaces.Box(-1.0, 1.0, (len(low),), dtype=np.float64)
         self.observation_space = spaces.Box(0.0, 1.0, (len(FEATURES),), np.float64)
-        self._blocks = tracking.layout.blocks(PAPER_HIERARCHY) if self.hierarchical else None
-        # validate the optimizer and options now
-        self._new_optimizer(frame_rng(0, 0))
+        self._solver(0)  # validate the optimizer and options now
         self._done = True
 
-    def _new_optimizer(self, rng, start_fitness: float | None = None):
-        opts = dict(self.options)
-        if self.optimizer == "psapf" and "partitions" not in opts:
-            opts["partitions"] = [b.tolist() for b in self.tracking.layout.blocks(PAPER_HIERARCHY)]
-        return make_frame_optimizer(
-            self.optimizer, self.tracking.layout.dim, self.budget, rng, opts, self._blocks,
-            start_fitness=start_fitness,
-        )  # fmt: skip
+    def _solver(self, i: int) -> FrameSolver:
+        """The solver of sequence ``i``: builds each frame's optimizer as the protocol says."""
+        if i not in self._solvers:
+            name = f"h-{self.optimizer}" if self.hierarchical else self.optimizer
+            self._solvers[i] = FrameSolver(
+                self._tracking(i), name, self.budget, self.protocol, self.options
+            )
+        return self._solvers[i]
 
     def _start_frame(self, frame: int, start: np.ndarray) -> None:
-        self.problem = self.tracking.problem(frame, start, self.budget)
-        self.opt = self._new_optimizer(self.np_random.spawn(1)[0], self.problem.start_fitness)
+        self.solver = self._solver(self._seq_index)
+        self.problem, self.opt = self.solver.begin(frame, start, self.np_random.spawn(1)[0])
         self._gen = np.array([self.problem.start_fitness])
         self._improvement = 0.0
         self._stagnation = 0
@@ -281,12 +289,11 @@ class ControlEnv(SequenceEpisodes, gym.Env):
             "knobs": dict(zip(self.knob_names, self.knob_values(action).tolist(), strict=True)),
         }
         reward = 0.0
-        frame_done = p.remaining == 0 or bool(self.opt.stop())
+        frame_done = self.solver.finished(p, self.opt)
         if self.reward_mode == "shaped":
             reward = info["reward_improvement"] = float(self._improvement)
         if frame_done:
-            x_est = np.clip(np.asarray(self.opt.recommend(), dtype=np.float64), -1, 1)
-            estimate = p.to_full(x_est[None])[0]
+            estimate, _ = self.solver.end(p, self.opt)
             info["error_mm"] = p.error_mm(estimate)
             info["frame_fitness"] = after
             self._errors.append(info["error_mm"])
@@ -295,7 +302,7 @@ class ControlEnv(SequenceEpisodes, gym.Env):
                 reward = info["reward_final"] = -float(after)
             seq = self.tracking.sequence
             if self.episode == "sequence" and p.frame + 1 < len(seq):
-                self._start_frame(p.frame + 1, estimate)
+                self._start_frame(p.frame + 1, self.solver.predict(estimate))
             else:
                 self._done = True
                 info["mean_error_mm"] = (

@@ -7,9 +7,45 @@ from typing import Any
 import numpy as np
 
 from mocap_gym.datasets.sequence import Sequence
-from mocap_gym.envs.problem import Tracking
+from mocap_gym.problem import Protocol, SequenceProblem, resolve_protocol, start_pose
 
 RESET_OPTIONS = ("sequence", "frame", "start_pose")
+
+
+def check_int(name: str, value: Any, minimum: int = 1) -> int:
+    """``value`` as an int >= ``minimum``; a ValueError names ``name`` otherwise."""
+    integral = isinstance(value, int | np.integer) or (
+        isinstance(value, float) and np.isfinite(value) and value == int(value)
+    )
+    if isinstance(value, bool) or not integral:
+        raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
+    if int(value) < minimum:
+        raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def problem_args(
+    protocol: str | Protocol | None,
+    rotation_radius: float | None,
+    translation_radius: float | None,
+    **kwargs: Any,
+) -> tuple[Protocol, dict]:
+    """The protocol, and the :class:`SequenceProblem` arguments it implies (radii given
+    explicitly override the protocol's)."""
+    p = resolve_protocol(protocol)
+    radii = {}
+    for key, value, default in (
+        ("rotation_radius", rotation_radius, p.rotation_radius),
+        ("translation_radius", translation_radius, p.translation_radius),
+    ):
+        if value is None:
+            value = default
+        if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+            raise ValueError(f"{key} must be a positive number, got {value!r}")
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{key} must be a positive finite number, got {value!r}")
+        radii[key] = float(value)
+    return p, dict(kwargs, fitness=p.fitness, geometry=p.geometry, **radii)
 
 
 def resolve_sequence(seq: str | Sequence) -> Sequence:
@@ -24,7 +60,7 @@ def resolve_sequence(seq: str | Sequence) -> Sequence:
 
 
 class SequenceEpisodes:
-    """Mixin: a list of sequences (loaded lazily, one :class:`Tracking` each) and the reset rule.
+    """Mixin: sequences (loaded lazily, one :class:`SequenceProblem` each) and the reset rule.
 
     The reset rule (``options`` of ``reset``): ``sequence`` (a name or index), ``frame``
     (default: the frame after the previous episode's when ``advance`` is true, else 0) and
@@ -38,18 +74,18 @@ class SequenceEpisodes:
             raise ValueError("sequences must name at least one sequence")
         self._seq_specs = seqs
         self._tracking_args = dict(tracking_args)
-        self._trackings: dict[int, Tracking] = {}
+        self._trackings: dict[int, SequenceProblem] = {}
         self._seq_index = 0
         self._last: tuple[int, int, np.ndarray] | None = None  # (sequence, frame, estimate)
 
-    def _tracking(self, i: int) -> Tracking:
+    def _tracking(self, i: int) -> SequenceProblem:
         if i not in self._trackings:
             self._seq_specs[i] = resolve_sequence(self._seq_specs[i])
-            self._trackings[i] = Tracking(self._seq_specs[i], **self._tracking_args)
+            self._trackings[i] = SequenceProblem(self._seq_specs[i], **self._tracking_args)
         return self._trackings[i]
 
     @property
-    def tracking(self) -> Tracking:
+    def tracking(self) -> SequenceProblem:
         return self._tracking(self._seq_index)
 
     def _seq_lookup(self, key: Any) -> int:
@@ -64,6 +100,8 @@ class SequenceEpisodes:
 
     def _choose_episode(self, options: dict | None, advance: bool = True) -> tuple[int, np.ndarray]:
         """Apply the reset rule: returns (frame, start pose (51,))."""
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset options must be a dict or None, got {options!r}")
         options = dict(options or {})
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
@@ -78,7 +116,7 @@ class SequenceEpisodes:
         seq = self.tracking.sequence
         last = self._last if self._last and self._last[0] == self._seq_index else None
         if "frame" in options:
-            frame = int(options["frame"])
+            frame = check_int("reset option 'frame'", options["frame"], 0)
         elif advance and last is not None and last[1] + 1 < len(seq):
             frame = last[1] + 1
         else:
@@ -86,13 +124,17 @@ class SequenceEpisodes:
         if not 0 <= frame < len(seq):
             raise ValueError(f"frame {frame} out of range for {seq.name!r} ({len(seq)} frames)")
         if options.get("start_pose") is not None:
-            start = np.asarray(options["start_pose"], dtype=np.float64)
+            raw = np.asarray(options["start_pose"])
+            if raw.dtype.kind not in "iuf" or raw.shape != (51,) or not np.all(np.isfinite(raw)):
+                raise ValueError(
+                    "reset option 'start_pose' must be a finite (51,) real full pose, got "
+                    f"dtype {raw.dtype} shape {raw.shape}"
+                )
+            start = raw.astype(np.float64)
         elif last is not None and last[1] == frame - 1:
             start = last[2]
-        elif frame == 0:
-            start = seq.initial_pose
-        elif seq.poses is not None:
-            start = seq.poses[frame - 1]
+        elif frame == 0 or seq.poses is not None:
+            start = start_pose(seq, frame)
         else:
             raise ValueError(
                 f"no start pose for frame {frame} of {seq.name!r}: pass options['start_pose']"

@@ -9,8 +9,8 @@ import numpy as np
 from gymnasium import spaces
 
 from mocap_gym.datasets.sequence import Sequence
-from mocap_gym.envs.episodes import SequenceEpisodes
-from mocap_gym.envs.problem import FrameProblem
+from mocap_gym.envs.episodes import SequenceEpisodes, check_int, problem_args
+from mocap_gym.problem import FrameProblem, Protocol
 
 OBSERVATION_KEYS = (
     "best_x",
@@ -36,8 +36,9 @@ class FrameEnv(SequenceEpisodes, gym.Env):
 
     ## Action Space
     ``Box(-1, 1, (batch_size, D), float64)``: a batch of candidates in the normalised search box
-    around the start pose: ``pose = start + a · radius`` for the layout's DOF (radius 0.5 rad per
-    rotation, ``translation_radius`` mm per translation; SPEC §4). D is 28, 39 or 51. Actions must
+    around the start pose: ``pose = start + a · radius`` for the layout's DOF (the protocol's
+    radii: 0.5 rad per rotation and 100 mm per translation unless set; paper §3.3). D is 28, 39
+    or 51. Actions must
     lie in the box (values outside it, NaN or a wrong shape raise ``ValueError``). When fewer than
     ``batch_size`` evaluations remain, only the first rows are evaluated (``info["evaluated"]``).
 
@@ -83,8 +84,9 @@ class FrameEnv(SequenceEpisodes, gym.Env):
     | backend | str | "fast" | silhouette renderer |
     | resolution | (int, int) or None | None | (width, height) to work at; None: native |
     | model_subject | str | "sequence" | tracking body: the recorded subject's shape, or "model" |
-    | translation_radius | float | 100.0 | search radius of the root translation, mm |
-    | rotation_radius | float | 0.5 | search radius of every rotation, rad |
+    | protocol | str or Protocol | "fair" | the tracking protocol: radii, fitness, geometry, start-pose elitism (``mocap_gym.problem.PROTOCOLS``) |
+    | translation_radius | float or None | None | search radius of the root translation, mm (None: the protocol's) |
+    | rotation_radius | float or None | None | search radius of every rotation, rad (None: the protocol's) |
     | observation | tuple of str | see above | observation keys |
     | recent | int | 32 | K, candidates kept in ``recent_x`` |
     | mask_size | (int, int) | (32, 24) | (w, h) of the ``masks`` observation |
@@ -96,7 +98,8 @@ class FrameEnv(SequenceEpisodes, gym.Env):
     episode's end only.
 
     ## Version History
-    * v0: initial version.
+    * v0: initial version; ``protocol`` added (under ``elitism = "none"`` the episode's best
+      pose is the best evaluated even when the start pose fits better).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
@@ -110,37 +113,42 @@ class FrameEnv(SequenceEpisodes, gym.Env):
         backend: str = "fast",
         resolution: tuple[int, int] | None = None,
         model_subject: str = "sequence",
-        translation_radius: float = 100.0,
-        rotation_radius: float = 0.5,
+        translation_radius: float | None = None,
+        rotation_radius: float | None = None,
         observation: tuple[str, ...] = DEFAULT_OBSERVATION,
         recent: int = 32,
         mask_size: tuple[int, int] = (32, 24),
+        protocol: str | Protocol | None = None,
     ) -> None:
-        if int(budget) < 1:
-            raise ValueError(f"budget must be a positive number of evaluations, got {budget}")
-        if int(batch_size) < 1:
-            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
-        unknown = sorted(set(observation) - set(OBSERVATION_KEYS))
-        if unknown or not observation:
+        self.budget = check_int("budget (evaluations per frame)", budget, 1)
+        self.batch_size = check_int("batch_size", batch_size, 1)
+        if isinstance(observation, str) or not isinstance(observation, tuple | list):
+            raise ValueError(
+                f"observation must be a tuple of keys among {OBSERVATION_KEYS}, got {observation!r}"
+            )
+        unknown = sorted(set(map(str, observation)) - set(OBSERVATION_KEYS))
+        if unknown or not observation or not all(isinstance(k, str) for k in observation):
             raise ValueError(
                 f"observation keys must be a non-empty subset of {OBSERVATION_KEYS}, got {observation}"
             )
-        self.budget = int(budget)
-        self.batch_size = int(batch_size)
-        self._init_sequences(
-            sequences,
-            dict(
-                layout=layout,
-                backend=backend,
-                resolution=resolution,
-                model_subject=model_subject,
-                rotation_radius=rotation_radius,
-                translation_radius=translation_radius,
-            ),
+        self.protocol, args = problem_args(
+            protocol,
+            rotation_radius,
+            translation_radius,
+            layout=layout,
+            backend=backend,
+            resolution=resolution,
+            model_subject=model_subject,
         )
+        self._init_sequences(sequences, args)
         self.observation_keys = tuple(observation)
-        self.recent = int(recent)
-        self.mask_size = (int(mask_size[0]), int(mask_size[1]))
+        self.recent = check_int("recent", recent, 0)
+        if isinstance(mask_size, str) or not hasattr(mask_size, "__len__") or len(mask_size) != 2:
+            raise ValueError(f"mask_size must be (width, height) in pixels, got {mask_size!r}")
+        self.mask_size = (
+            check_int("mask_size width", mask_size[0], 1),
+            check_int("mask_size height", mask_size[1], 1),
+        )
         tracking = self._tracking(0)
         d = tracking.layout.dim
         self.dim = d
@@ -222,14 +230,20 @@ class FrameEnv(SequenceEpisodes, gym.Env):
     def step(self, action):
         if self.problem is None or self._truncated:
             raise RuntimeError("step() called on a finished episode: call reset() first")
-        a = np.asarray(action, dtype=np.float64)
+        a = np.asarray(action) if not isinstance(action, dict | str | bytes) else None
+        if a is None or a.dtype.kind not in "iuf":
+            raise ValueError(
+                f"action must be a real {self.action_space.shape} array of candidates, got "
+                f"{type(action).__name__}" + ("" if a is None else f" of dtype {a.dtype}")
+            )
+        a = a.astype(np.float64)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         p = self.problem
         n = min(self.batch_size, p.remaining)
         before = min(p.best_fitness, p.start_fitness)
-        p.check_candidates(a)  # the whole action must be valid, even the unused rows
-        f = p.evaluate(a[:n])
+        a = p.check_candidates(a)  # the whole action must be valid, even the unused rows
+        f = p.evaluate_checked(a[:n])
         after = min(p.best_fitness, p.start_fitness)
         reward = float(before - after)
         if self.recent and n:
@@ -241,7 +255,9 @@ class FrameEnv(SequenceEpisodes, gym.Env):
         info = self._info(fitness, n, reward)
         self._truncated = p.remaining == 0
         if self._truncated:
-            best = p.best_pose() if p.best_fitness <= p.start_fitness else p.start_pose.copy()
+            elitist = self.protocol.elitism != "none"
+            start_wins = elitist and not p.best_fitness <= p.start_fitness
+            best = p.start_pose.copy() if start_wins else p.best_pose()
             info["best_pose"] = best
             info["error_mm"] = p.error_mm(best)
             self._last = (self._seq_index, p.frame, best)

@@ -39,7 +39,12 @@ from mocap_gym.problem.protocol import (
     protocol_names,
     resolve_protocol,
 )
-from mocap_gym.problem.solver import FrameOutcome, FrameSolver, sequence_problem
+from mocap_gym.problem.solver import (
+    FrameOutcome,
+    FrameSolver,
+    sequence_problem,
+    validate_algorithm,
+)
 
 __all__ = [
     "DEFAULT_PROTOCOL",
@@ -66,4 +71,5 @@ __all__ = [
     "score_counts",
     "sequence_problem",
     "start_pose",
+    "validate_algorithm",
 ]

@@ -277,7 +277,10 @@ class FrameProblem:
 
     def evaluate(self, x) -> np.ndarray:
         """Fitness (n,) of normalised candidates (n, D); spends n evaluations."""
-        x = self.check_candidates(x)
+        return self.evaluate_checked(self.check_candidates(x))
+
+    def evaluate_checked(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`evaluate` for candidates that :meth:`check_candidates` returned."""
         if len(x) > self.remaining:
             raise BudgetExhausted(
                 f"asked for {len(x)} evaluations with {self.remaining} left of {self.budget}"

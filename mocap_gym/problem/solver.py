@@ -30,7 +30,7 @@ from mocap_gym.problem.algorithm import AlgorithmSpec, Hierarchy, parse_algorith
 from mocap_gym.problem.frame import FrameProblem, SequenceProblem
 from mocap_gym.problem.protocol import Protocol, resolve_protocol
 
-__all__ = ["FrameOutcome", "FrameSolver", "sequence_problem"]
+__all__ = ["FrameOutcome", "FrameSolver", "sequence_problem", "validate_algorithm"]
 
 
 def sequence_problem(
@@ -125,6 +125,7 @@ class FrameSolver:
             )
         self._warm = None  # (state, start pose it was taken at)
         self._history: list[np.ndarray] = []  # recent estimates, for prediction
+        self._last_frame: int | None = None
         self.options = self._optimizer_options()
         # validate the optimizer and its options now, not in the first frame
         self._make(np.random.default_rng(0), None, None)
@@ -213,6 +214,7 @@ class FrameSolver:
         """The start pose of the next frame from the last estimate (and the one before)."""
         p = self.protocol
         if p.prediction == "none" or len(self._history) < 2:
+            # (the history holds the estimates of the last frames solved in a row)
             return np.asarray(estimate, dtype=np.float64).copy()
         prev, last = self._history[-2], self._history[-1]
         step = p.prediction_damping * (last - prev)
@@ -223,7 +225,13 @@ class FrameSolver:
         return np.asarray(estimate, dtype=np.float64) + step
 
     def begin(self, t: int, start: np.ndarray, rng: np.random.Generator):
-        """Frame ``t``'s problem and optimizer, starting at ``start`` (51,)."""
+        """Frame ``t``'s problem and optimizer, starting at ``start`` (51,).
+
+        State carried over (``carry``) and the prediction's history only serve the frame right
+        after the last one ended; any other frame starts afresh.
+        """
+        if self._last_frame is None or int(t) != self._last_frame + 1:
+            self._warm, self._history = None, []
         problem = self.sp.problem(
             int(t), start, self.budget, bounded=self.bounded, record=self.record
         )
@@ -240,10 +248,14 @@ class FrameSolver:
         opt = self._make(rng, f0, warm)
         return problem, opt
 
-    def run(self, problem: FrameProblem, opt) -> None:
-        """Ask/tell until the optimizer's budget is spent or it stops."""
+    def finished(self, problem: FrameProblem, opt) -> bool:
+        """The frame's search is over: the optimizer's budget is spent, or it stops."""
         limit = problem.budget - int(self.reserved_estimate)
-        while problem.evaluations < limit and not opt.stop():
+        return problem.evaluations >= limit or bool(opt.stop())
+
+    def run(self, problem: FrameProblem, opt) -> None:
+        """Ask/tell until :meth:`finished`."""
+        while not self.finished(problem, opt):
             x = opt.ask()
             opt.tell(x, problem.evaluate(x))
 
@@ -273,6 +285,7 @@ class FrameSolver:
             state = opt.warm_state() if hasattr(opt, "warm_state") else None
             self._warm = None if state is None else (state, problem.start_pose.copy())
         self._history = [*self._history[-1:], estimate.copy()]
+        self._last_frame = problem.frame
         return estimate, kept
 
     def solve(self, t: int, start: np.ndarray, rng: np.random.Generator) -> FrameOutcome:
@@ -293,3 +306,36 @@ class FrameSolver:
             start_kept=kept,
             trace=problem.trace if self.record else None,
         )
+
+
+class _LayoutOnly:
+    """Stands in for a :class:`SequenceProblem` where only the layout is needed."""
+
+    def __init__(self, layout) -> None:
+        self.layout = layout
+
+
+def validate_algorithm(
+    algorithm: str,
+    layout: str,
+    budget: int,
+    protocol: str | Protocol | None = None,
+    options: dict[str, Any] | None = None,
+) -> None:
+    """Check that ``algorithm`` builds on ``layout`` at ``budget`` under ``protocol`` without a
+    sequence or renderer (grids validate every run this way before running any); a
+    ValueError says what is wrong."""
+    from mocap_gym.body.layouts import get_layout
+    from optimizers.hierarchical import apportion
+
+    p = resolve_protocol(protocol)
+    lay = get_layout(layout, p.rotation_radius, p.translation_radius)
+    solver = FrameSolver(_LayoutOnly(lay), algorithm, budget, p, options)  # type: ignore[arg-type]
+    blocks = solver.spec.blocks(lay)
+    if blocks is not None:
+        shares = apportion(solver.optimizer_budget, [1.0] * len(blocks))
+        if min(shares) < 1:
+            raise ValueError(
+                f"the hierarchy's {len(blocks)} steps get less than one evaluation each; raise "
+                "the budget"
+            )
