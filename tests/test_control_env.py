@@ -63,7 +63,7 @@ def test_share_knob_changes_hierarchy_budgets(toy_sequence):
     even = env.opt.step_budgets
     env.step(np.array([0.0, 1.0]))  # the first step gets everything it can
     assert env.opt.step_budgets != even
-    assert sum(env.opt.step_budgets) == 120
+    assert sum(env.opt.step_budgets) == env.solver.optimizer_budget == 119  # fair: 1 for the start
 
 
 def test_shaped_reward_and_sequence_episode(toy_sequence):

@@ -183,6 +183,9 @@ class SearchRules:
             raise _bad("rules.options", "a table of option names to values", self.options)
         set_(self, "options", MappingProxyType(dict(self.options)))
 
+    def __reduce__(self):  # the read-only mappings inside do not pickle; plain data does
+        return (_rules_from_dict, (self.to_dict(),))
+
     def to_dict(self) -> dict[str, Any]:
         spread = dict(self.spread) if isinstance(self.spread, Mapping) else self.spread
         return {
@@ -196,6 +199,10 @@ class SearchRules:
 
 
 _RULE_KEYS = tuple(f.name for f in dataclasses.fields(SearchRules))
+
+
+def _rules_from_dict(data: dict[str, Any]) -> SearchRules:
+    return SearchRules(**data)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -272,6 +279,9 @@ class Protocol:
             rules[fam] = r
         rules.setdefault("default", SearchRules())
         set_(self, "rules", MappingProxyType(rules))
+
+    def __reduce__(self):  # the read-only mappings inside do not pickle; plain data does
+        return (Protocol.from_dict, (self.to_dict(),))
 
     # ----------------------------------------------------------------------------- queries
     def rules_for(self, optimizer: str) -> SearchRules:
