@@ -14,8 +14,19 @@ One run (one frame of tracking) is ``L`` annealing layers of ``N`` particles eac
    normalise, and choose ``β_l`` so that the survival rate ``δ = 1 / (N Σ π_i²)`` (eq. 7) equals
    :attr:`APF.survival_rate` (eq. 8, solved by Brent's method on ``log β``).
 
-The first layer has no previous layer: its particles are ``x0 + spread0 · h · N(0, I)``.
-The estimate (:meth:`APF.recommend`) is the weighted mean of the last completed layer.
+The first layer has no previous layer: its particles are ``x0 + spread0 · h · N(0, I)``
+(``init="gaussian"``, the default) or uniform in ``x0 ± spread0 · h`` intersected with the box
+(``init="uniform"``). The estimate (:meth:`APF.recommend`) and :meth:`APF.mean` are the weighted
+mean of the last completed layer.
+
+Warm start (the paper's Fig. 3: particles carried from frame to frame): :meth:`APF.warm_state`
+holds the last completed layer's particles and weights; an APF built from it starts from them
+instead of the single particle ``x0``: its first layer resamples them by their weights and
+diffuses them by ``spread0`` as above (for PSAPF: the first layer of each partition diffuses
+that partition's DOF; DOF in no partition keep their carried values).
+
+Knobs: ``survival_rate`` (``0.05 .. 0.95``). :meth:`APF.spread`: the particles' mean
+per-dimension standard deviation (unweighted) in half-widths.
 
 Defaults: ``layers=10`` (L), ``particles = budget // layers`` (N; the remainder of the budget goes
 one particle each to the last layers, so the budget is spent exactly), ``survival_rate=0.5``,
@@ -23,7 +34,7 @@ one particle each to the last layers, so the budget is spent exactly), ``surviva
 the survival rate α = 0.5), ``min_spread=1e-3``, ``spread0=0.5`` (as CMA-ES's σ0).
 
 Invalid (NaN/inf) losses get weight 0. If a layer has no valid loss its weights are uniform.
-Particles leaving the box are clipped onto it.
+Particles leaving the box are treated by the ``boundary`` option (default: clipped onto it).
 
 Behaviour in high dimension (measured, not tuned away): a survival rate of 0.5 is one budget of
 weight degeneracy shared by all dimensions, so in D = 39 each dimension's variance shrinks by
@@ -36,12 +47,16 @@ which is what partitioning (PSAPF) and the paper's evolutionary alternatives add
 from __future__ import annotations
 
 from collections.abc import Sequence
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
 
 from optimizers.base import GenerationalOptimizer
+from optimizers.blocks import as_blocks
+from optimizers.checks import as_choice, as_int, as_real, as_spread
+from optimizers.warm import Knob, WarmState
 
 __all__ = ["APF", "find_beta", "survival_rate_of"]
 
@@ -119,9 +134,11 @@ class APF(GenerationalOptimizer):
         survival_rate: target survival rate ``δ`` per layer (default 0.5).
         noise_scale: factor on the particle covariance in the propagation noise (default 0.5).
         min_spread: noise floor, fraction of the box half-width (default 1e-3).
-        spread0: std of the first layer around ``x0``, fraction of the half-width; float or
+        spread0: spread of the first layer around ``x0``, fraction of the half-width; float or
             ``(D,)`` (default 0.5).
+        init: ``"gaussian"`` (default: std ``spread0``) or ``"uniform"`` (``x0 ± spread0``).
         weighting: ``"power"`` (``(1 - f)^β``, losses must be in ``[0, 1]``) or ``"boltzmann"``.
+        boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
 
     Attributes:
         survival_rate: settable at any time; used for the next layer's ``β``.
@@ -130,6 +147,14 @@ class APF(GenerationalOptimizer):
     """
 
     name = "apf"
+    supports_warm_start = True
+    knobs = MappingProxyType(
+        {
+            "survival_rate": Knob(
+                "survival_rate", 0.05, 0.95, "linear", "target survival rate δ of the next layers"
+            )
+        }
+    )
 
     def __init__(
         self,
@@ -141,26 +166,37 @@ class APF(GenerationalOptimizer):
         noise_scale: float = 0.5,
         min_spread: float = 1e-3,
         spread0: float | Sequence[float] = 0.5,
+        init: str = "gaussian",
         weighting: str = "power",
         **kwargs: Any,
     ) -> None:
-        super().__init__(dim, **kwargs)
-        self._blocks = [np.arange(self.dim)]
-        self._init_schedule(layers, particles, spread0, noise_scale, min_spread, weighting)
-        self.survival_rate = survival_rate
+        self._build(
+            dim, None, layers, particles, survival_rate, noise_scale, min_spread, spread0, init,
+            weighting, kwargs,
+        )  # fmt: skip
 
-    def _init_schedule(
+    def _build(
         self,
+        dim: int | None,
+        partitions: Any,
         layers: int,
         particles: int | None,
-        spread0: Any,
+        survival_rate: float,
         noise_scale: float,
         min_spread: float,
+        spread0: Any,
+        init: str,
         weighting: str,
+        kwargs: dict[str, Any],
     ) -> None:
-        if int(layers) != layers or layers < 1:
-            raise ValueError(f"layers must be an int >= 1, got {layers!r}")
-        stages = int(layers) * len(self._blocks)
+        """The one construction of APF and PSAPF (PSAPF: APF with ``partitions``)."""
+        GenerationalOptimizer.__init__(self, dim, **kwargs)
+        if partitions is None:
+            self._blocks = [np.arange(self.dim)]
+        else:
+            self._blocks = as_blocks(partitions, self.dim, what="partitions")
+        layers = as_int("layers", layers, low=1)
+        stages = layers * len(self._blocks)
         if particles is None:
             if self.budget < stages:
                 raise ValueError(
@@ -169,34 +205,35 @@ class APF(GenerationalOptimizer):
                 )
             sizes = _split(self.budget, stages)
         else:
-            if int(particles) != particles or particles < 1:
-                raise ValueError(f"particles must be an int >= 1, got {particles!r}")
+            particles = as_int("particles", particles, low=1)
             if particles * stages > self.budget:
                 raise ValueError(
                     f"particles={particles} × {stages} layers exceeds budget={self.budget}"
                 )
-            sizes = _split(self.budget, stages, int(particles))
+            sizes = _split(self.budget, stages, particles)
         self.layer_sizes: tuple[int, ...] = tuple(sizes)
         # stage k works on block k // layers, its layer k % layers
-        self._stage_block = [k // int(layers) for k in range(stages)]
-        self._stage_first = [k % int(layers) == 0 for k in range(stages)]
-        s0 = np.broadcast_to(np.asarray(spread0, dtype=np.float64), (self.dim,))
-        if np.any(~np.isfinite(s0)) or np.any(s0 < 0):
-            raise ValueError("spread0 must be >= 0 (fraction of the box half-width)")
-        self.spread0 = s0.copy()
-        if not noise_scale >= 0:
-            raise ValueError(f"noise_scale must be >= 0, got {noise_scale}")
-        if not min_spread >= 0:
-            raise ValueError(f"min_spread must be >= 0, got {min_spread}")
-        self.noise_scale = float(noise_scale)
-        self.min_spread = float(min_spread)
-        if weighting not in ("power", "boltzmann"):
-            raise ValueError(f"weighting must be 'power' or 'boltzmann', got {weighting!r}")
-        self.weighting = weighting
-        self.layers = int(layers)
+        self._stage_block = [k // layers for k in range(stages)]
+        self._stage_first = [k % layers == 0 for k in range(stages)]
+        self.spread0 = as_spread("spread0", spread0, self.dim)
+        self.init = as_choice("init", init, ("gaussian", "uniform"))
+        self.noise_scale = as_real("noise_scale", noise_scale, low=0.0)
+        self.min_spread = as_real("min_spread", min_spread, low=0.0)
+        self.weighting = as_choice("weighting", weighting, ("power", "boltzmann"))
+        self.layers = layers
         self.betas: list[float] = []
         self._particles = np.asarray(self.x0, dtype=np.float64)[None, :].copy()
         self._w = np.ones(1)
+        if self.warm_start is not None:
+            p = self.warm_start.array("particles", (None, self.dim))
+            w = self.warm_start.array("weights", (p.shape[0],))
+            if p.shape[0] < 1 or np.any(w < 0) or not w.sum() > 0:
+                raise ValueError(
+                    f"corrupt WarmState for {self.name!r}: weights must be >= 0 with a positive "
+                    "sum, one per particle"
+                )
+            self._particles, self._w = p, w / w.sum()
+        self.survival_rate = survival_rate
 
     @property
     def survival_rate(self) -> float:
@@ -205,10 +242,7 @@ class APF(GenerationalOptimizer):
 
     @survival_rate.setter
     def survival_rate(self, value: float) -> None:
-        v = float(value)
-        if not 0.0 < v <= 1.0:
-            raise ValueError(f"survival_rate must be in (0, 1], got {value}")
-        self._survival_rate = v
+        self._survival_rate = as_real("survival_rate", value, low=0.0, high=1.0, low_open=True)
 
     @property
     def weights(self) -> np.ndarray:
@@ -237,6 +271,9 @@ class APF(GenerationalOptimizer):
         h = self.halfwidth
         idx = self._rng.choice(self._particles.shape[0], size=n, p=self._w)
         x = self._particles[idx].copy()
+        if self._stage_first[k] and self.init == "uniform":
+            x[:, block] = self._initial_cloud(n, x[:, block], self.spread0, "uniform", block)
+            return x
         if self._stage_first[k]:
             noise = self._rng.standard_normal((n, block.size)) * (self.spread0[block] * h[block])
         else:
@@ -271,7 +308,31 @@ class APF(GenerationalOptimizer):
         self._w = w
 
     def recommend(self) -> np.ndarray:
-        """``(D,)`` the weighted mean of the last completed layer (``x0`` before the first)."""
+        """``(D,)`` the weighted mean of the last completed layer (``x0`` before the first);
+        clipped into the box unless ``boundary="none"``."""
         if self.generation == 0:
             return np.array(self.x0)
-        return np.clip(self._w @ self._particles, self.lower, self.upper)
+        return self.mean()
+
+    def mean(self) -> np.ndarray:
+        """``(D,)`` the weighted mean of the last completed layer (of the carried particles, or
+        ``x0``, before the first); clipped into the box unless ``boundary="none"``."""
+        m = self._w @ self._particles
+        return m if self.boundary == "none" else np.clip(m, self.lower, self.upper)
+
+    def spread(self) -> float:
+        """Mean per-dimension std of the particles (unweighted) in half-widths; before the first
+        layer of a cold start, that of the first layer's distribution."""
+        if self._particles.shape[0] > 1:
+            return float(np.mean(self._particles.std(axis=0) / self.halfwidth))
+        s = float(np.mean(self.spread0))
+        return s if self.init == "gaussian" else s / np.sqrt(3.0)
+
+    def warm_state(self) -> WarmState:
+        """The last completed layer's particles ``(N, D)`` and normalised weights ``(N,)``."""
+        return WarmState(
+            self.name,
+            self.dim,
+            {"particles": self._particles.copy(), "weights": self._w.copy()},
+            positions=("particles",),
+        )

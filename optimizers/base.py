@@ -4,9 +4,26 @@ Conventions, fixed here once for every optimizer of the zoo:
 
 * **Minimisation.** Lower loss is better.
 * **Search space**: a box ``lower <= x <= upper`` of ``D`` dimensions (the mocap environment uses
-  the normalised box ``[-1, 1]^D``). Every row returned by :meth:`Optimizer.ask` lies inside it
-  (rows are clipped into the box as a last line of defence; each algorithm documents its own
-  boundary handling).
+  the normalised box ``[-1, 1]^D``). The option ``boundary`` (every built-in optimizer takes it)
+  says what the box means:
+
+  - ``"clip"`` (default): every row returned by :meth:`Optimizer.ask` lies inside it (rows are
+    clipped onto it as a last line of defence; each algorithm documents its own handling);
+  - ``"reflect"``: a row outside is mirrored at the walls, repeatedly, until it is inside;
+  - ``"none"``: unbounded; the box only gives the scale of the initial distribution, and
+    ``ask()`` may return rows outside ``[lower, upper]``.
+* **Initial distribution**: population-based optimizers take ``init`` (``"uniform"`` or
+  ``"gaussian"``) and ``spread0`` (in box half-widths): the first population is
+  ``x0 + spread0 · h · N(0, I)`` or uniform in ``x0 ± spread0 · h`` intersected with the box
+  (``h`` = :attr:`Optimizer.halfwidth`); each algorithm documents its default.
+* **Estimates**: :meth:`Optimizer.recommend` is the optimizer's own estimate,
+  :meth:`Optimizer.mean` the centre of its search distribution, :attr:`Optimizer.result` the best
+  row told.
+* **Warm starts** (:mod:`optimizers.warm`): :meth:`Optimizer.warm_state` hands the state over to
+  the next problem, ``warm_start=state`` builds the next optimizer from it.
+* **Knobs**: ``knobs`` (class attribute) declares what a controller may change during a run;
+  :meth:`Optimizer.get_knob` / :meth:`Optimizer.set_knob` read and write them (validated), and
+  :meth:`Optimizer.spread` measures the search distribution's spread in half-widths.
 * **Batches.** ``ask(n)`` returns an ``(n, D) float64`` array, ``tell(x, losses)`` takes rows that
   were asked (bitwise the same values, in any order, all at once or in parts) and their
   ``(n,)`` losses. ``ask()`` without ``n`` returns the optimizer's natural batch (its population,
@@ -14,7 +31,8 @@ Conventions, fixed here once for every optimizer of the zoo:
 * **Budget.** ``budget`` is the number of evaluations. ``ask`` never returns more rows than the
   budget has left (asked-but-untold rows count as spent), so the standard loop below spends the
   budget *exactly*; a last generation may be cut short: its rows still count for the best-so-far.
-* **Invalid losses.** NaN, +inf and -inf are all *invalid*: they are stored as ``+inf`` (worst
+* **Invalid losses.** A loss must be a real number (``None``, complex numbers, strings and other
+  objects are a ValueError in :meth:`Optimizer.tell`). NaN, +inf and -inf are all *invalid*: they are stored as ``+inf`` (worst
   possible), never become the best, and get zero weight / the worst rank in every algorithm. An
   algorithm never sees a non-finite value other than ``+inf``.
 * **Randomness** comes only from the explicit :class:`numpy.random.Generator` given as ``rng``
@@ -46,7 +64,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from optimizers.checks import as_choice, as_int, as_real, as_spread
+from optimizers.warm import Knob, WarmState
+
 __all__ = [
+    "BOUNDARIES",
     "BudgetExhaustedError",
     "GenerationalOptimizer",
     "Optimizer",
@@ -54,6 +76,9 @@ __all__ = [
     "as_generator",
     "minimize",
 ]
+
+#: the values of the ``boundary`` option (see the module docstring)
+BOUNDARIES = ("clip", "reflect", "none")
 
 RngLike = np.random.Generator | int | None
 
@@ -98,17 +123,22 @@ def _as_box(dim: int | None, lower: Any, upper: Any) -> tuple[np.ndarray, np.nda
     if lower is None and upper is None:
         if dim is None:
             raise ValueError("give the search space: dim=D (box [-1, 1]^D) or lower= and upper=")
-        d = operator.index(dim)
-        if d < 1:
-            raise ValueError(f"dim must be >= 1, got {dim}")
+        d = as_int("dim", dim, low=1)
         return -np.ones(d), np.ones(d)
     if lower is None or upper is None:
         raise ValueError("give both lower= and upper= (or only dim= for the box [-1, 1]^D)")
-    lo = np.array(lower, dtype=np.float64)
-    hi = np.array(upper, dtype=np.float64)
+    lo = _real_array("lower", lower)
+    hi = _real_array("upper", upper)
     if dim is not None:
-        lo = np.broadcast_to(lo, (operator.index(dim),)).copy()
-        hi = np.broadcast_to(hi, (operator.index(dim),)).copy()
+        d = as_int("dim", dim, low=1)
+        try:
+            lo = np.broadcast_to(lo, (d,)).copy()
+            hi = np.broadcast_to(hi, (d,)).copy()
+        except ValueError:
+            raise ValueError(
+                f"lower and upper must be floats or ({d},) arrays for dim={d}; "
+                f"got shapes {lo.shape} and {hi.shape}"
+            ) from None
     if lo.ndim != 1 or lo.shape != hi.shape or lo.size == 0:
         raise ValueError(
             f"lower and upper must be 1-D arrays of the same length D >= 1; "
@@ -122,6 +152,33 @@ def _as_box(dim: int | None, lower: Any, upper: Any) -> tuple[np.ndarray, np.nda
             f"upper must be > lower in every dimension; not so at indices {bad.tolist()}"
         )
     return lo, hi
+
+
+def _real_array(name: str, value: Any) -> np.ndarray:
+    """``value`` as a float64 array of real numbers (no strings, bools, complex or objects)."""
+    if isinstance(value, str | bytes):
+        raise ValueError(f"{name} must be real numbers, got {value!r}")
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be an array of real numbers: {err}") from None
+    if a.dtype.kind not in "iuf" or a.dtype == np.bool_:
+        raise ValueError(f"{name} must be real numbers, got {value!r} (dtype {a.dtype})")
+    return a.astype(np.float64)
+
+
+def reflect(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Mirror ``(n, D)`` rows at the walls of the box, repeatedly, until they are inside.
+
+    Closed form of the repeated mirroring: a coordinate outside is folded with period
+    ``2 (upper - lower)``; a final clip only absorbs rounding. Coordinates inside are returned
+    unchanged (bitwise).
+    """
+    w = upper - lower
+    y = np.mod(x - lower, 2.0 * w)
+    y = np.where(y > w, 2.0 * w - y, y)
+    inside = (x >= lower) & (x <= upper)
+    return np.where(inside, x, np.clip(lower + y, lower, upper))
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -139,13 +196,23 @@ class Optimizer(abc.ABC):
         budget: number of evaluations, ``>= 1``.
         rng: a :class:`numpy.random.Generator`, an int seed or ``None``.
         x0: ``(D,)`` start point inside the box; default its centre.
+        boundary: ``"clip"`` (default), ``"reflect"`` or ``"none"`` (see the module docstring).
+        warm_start: a :class:`~optimizers.warm.WarmState` of the same algorithm and dimension
+            (or its :meth:`~optimizers.warm.WarmState.to_bytes` pickle) to resume from; only for
+            classes with ``supports_warm_start``.
 
     Attributes:
         name: registry name of the algorithm (class attribute).
-        dim, lower, upper, budget, x0: as given (arrays read-only).
+        knobs: name → :class:`~optimizers.warm.Knob`, what a controller may change (class
+            attribute; empty: none).
+        supports_warm_start: whether :meth:`warm_state` / ``warm_start=`` work (class attribute).
+        dim, lower, upper, budget, x0, boundary: as given (arrays read-only).
+        warm_start: the state this optimizer was built from (``None``: a cold start).
     """
 
     name: ClassVar[str] = ""
+    knobs: ClassVar[Mapping[str, Knob]] = {}
+    supports_warm_start: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -156,25 +223,20 @@ class Optimizer(abc.ABC):
         budget: int,
         rng: RngLike = None,
         x0: Any = None,
+        boundary: str = "clip",
+        warm_start: WarmState | bytes | None = None,
     ) -> None:
         lo, hi = _as_box(dim, lower, upper)
         self.lower = _readonly(lo)
         self.upper = _readonly(hi)
         self.dim = int(lo.size)
-        if isinstance(budget, bool):
-            raise ValueError(f"budget must be an int >= 1, got {budget!r}")
-        try:
-            budget = operator.index(budget)
-        except TypeError:
-            raise ValueError(f"budget must be an int >= 1, got {budget!r}") from None
-        if budget < 1:
-            raise ValueError(f"budget must be an int >= 1, got {budget}")
-        self.budget = int(budget)
+        self.budget = as_int("budget", budget, low=1)
+        self.boundary = as_choice("boundary", boundary, BOUNDARIES)
         self._rng = as_generator(rng)
         if x0 is None:
             x = 0.5 * (lo + hi)
         else:
-            x = np.array(x0, dtype=np.float64)
+            x = _real_array("x0", x0)
             if x.shape != (self.dim,):
                 raise ValueError(f"x0 must have shape ({self.dim},), got {x.shape}")
             if not np.all(np.isfinite(x)) or np.any(x < lo) or np.any(x > hi):
@@ -187,6 +249,57 @@ class Optimizer(abc.ABC):
         self._n_pending = 0
         self._xbest = np.array(self.x0)
         self._fbest = float("inf")
+        self.warm_start = self._check_warm_start(warm_start)
+
+    def _check_warm_start(self, state: WarmState | bytes | None) -> WarmState | None:
+        """The validated warm state (algorithm and dimension); subclasses read its payload."""
+        if state is None:
+            return None
+        if isinstance(state, bytes | bytearray):
+            state = WarmState.from_bytes(bytes(state))
+        if not isinstance(state, WarmState):
+            raise ValueError(
+                f"warm_start must be a WarmState (from warm_state()) or None, "
+                f"got {type(state).__name__}"
+            )
+        if not self.supports_warm_start:
+            raise ValueError(f"{type(self).__name__} does not support warm starts")
+        if state.algorithm != self.name or state.dim != self.dim:
+            raise ValueError(
+                f"warm_start must be a state of {self.name!r} in dimension {self.dim}; got one of "
+                f"{state.algorithm!r} in dimension {state.dim}"
+            )
+        return state
+
+    def _bound(self, x: np.ndarray) -> np.ndarray:
+        """``(n, D)`` rows with the ``boundary`` rule applied (``+ 0.0`` turns -0.0 into 0.0)."""
+        if self.boundary == "clip":
+            return np.clip(x, self.lower, self.upper) + 0.0
+        if self.boundary == "reflect":
+            return reflect(x, self.lower, self.upper) + 0.0
+        return np.asarray(x, dtype=np.float64) + 0.0
+
+    def _initial_cloud(
+        self, n: int, centre: np.ndarray, spread: np.ndarray | None, init: str, dims: Any = None
+    ) -> np.ndarray:
+        """``(n, k)`` draws of an initial distribution over the DOF ``dims`` (default all).
+
+        ``"gaussian"``: ``centre + spread · h · N(0, I)``; ``"uniform"``: uniform in
+        ``centre ± spread · h``, intersected with the box unless ``boundary="none"``; with
+        ``spread=None`` uniform over the whole box. ``centre`` is ``(k,)`` or ``(n, k)``.
+        """
+        idx = slice(None) if dims is None else dims
+        lo, hi, h = self.lower[idx], self.upper[idx], self.halfwidth[idx]
+        k = lo.size
+        if init == "gaussian":
+            assert spread is not None
+            return centre + self._rng.standard_normal((n, k)) * (spread[idx] * h)
+        if spread is None:
+            return self._rng.uniform(lo, hi, size=(n, k))
+        a, b = centre - spread[idx] * h, centre + spread[idx] * h
+        if self.boundary != "none":
+            a, b = np.maximum(a, lo), np.minimum(b, hi)
+        return self._rng.uniform(a, b, size=(n, k))
 
     # ----------------------------------------------------------------------------- properties
     @property
@@ -279,7 +392,7 @@ class Optimizer(abc.ABC):
             raise RuntimeError(
                 f"{type(self).__name__}._ask returned {x.shape}, not {(n, self.dim)}"
             )
-        x = np.clip(x, self.lower, self.upper) + 0.0  # "+ 0.0" turns -0.0 into 0.0
+        x = self._bound(x)
         for row in x:
             self._pending.setdefault(row.tobytes(), []).append(self._next_ticket)
             self._next_ticket += 1
@@ -300,10 +413,7 @@ class Optimizer(abc.ABC):
         x = np.asarray(x, dtype=np.float64)
         if x.ndim != 2 or x.shape[1] != self.dim or x.shape[0] < 1:
             raise ValueError(f"x must have shape (n, {self.dim}) with n >= 1, got {x.shape}")
-        try:
-            f = np.asarray(losses, dtype=np.float64)
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"losses must be a 1-D array of numbers: {err}") from None
+        f = _losses(losses)
         if f.shape != (x.shape[0],):
             raise ValueError(f"losses must have shape ({x.shape[0]},), got {f.shape}")
         x = x + 0.0
@@ -345,6 +455,43 @@ class Optimizer(abc.ABC):
     def recommend(self) -> np.ndarray:
         """``(D,)`` the optimizer's estimate: the best row so far unless documented otherwise."""
         return np.array(self._xbest)
+
+    def mean(self) -> np.ndarray:
+        """``(D,)`` the centre of the search distribution (here: the best row so far; each
+        algorithm documents its own: CMA-ES's mean, a population's mean, ...)."""
+        return np.array(self._xbest)
+
+    def spread(self) -> float:
+        """The search distribution's spread in box half-widths (each algorithm documents it)."""
+        return float("nan")
+
+    def warm_state(self) -> WarmState | None:
+        """The state to hand over to the next problem (``None``: no warm start supported)."""
+        return None
+
+    # ----------------------------------------------------------------------------- knobs
+    def knob_specs(self) -> Mapping[str, Knob]:
+        """The knobs of this optimizer (the class's ``knobs``; H-X: those of the running step)."""
+        return type(self).knobs
+
+    def _knob(self, name: str) -> Knob:
+        specs = self.knob_specs()
+        if name not in specs:
+            raise ValueError(
+                f"{type(self).__name__} has no knob {name!r}; its knobs: "
+                f"{', '.join(specs) or 'none'}"
+            )
+        return specs[name]
+
+    def get_knob(self, name: str) -> float:
+        """The current value of the knob ``name`` (ValueError if there is no such knob)."""
+        return float(getattr(self, self._knob(name).attr))
+
+    def set_knob(self, name: str, value: float) -> None:
+        """Set the knob ``name`` to ``value``: a finite real in the knob's ``[low, high]``."""
+        knob = self._knob(name)
+        v = as_real(name, value, low=knob.low, high=knob.high)
+        setattr(self, knob.attr, v)
 
     # ----------------------------------------------------------------------------- hooks
     @abc.abstractmethod
@@ -416,7 +563,7 @@ class GenerationalOptimizer(Optimizer):
             g = np.asarray(self._sample_generation(), dtype=np.float64)
             if g.ndim != 2 or g.shape[1] != self.dim or g.shape[0] < 1:
                 raise RuntimeError(f"{type(self).__name__} sampled a generation of shape {g.shape}")
-            self._gen = np.clip(g, self.lower, self.upper) + 0.0
+            self._gen = self._bound(g)
             self._gen_losses = np.full(g.shape[0], np.nan)
             self._gen_handed = 0
             self._gen_told = 0
@@ -448,6 +595,58 @@ class GenerationalOptimizer(Optimizer):
             self._gen_losses = None
             self._update(gen, f)
             self.generation += 1
+
+
+def initial_shape(init: str | None, spread0: Any, dim: int) -> tuple[str, np.ndarray | None]:
+    """Resolve the ``init`` / ``spread0`` options of DE and PSO into ``(init, spread0)``.
+
+    ``init=None`` (default): ``"uniform"`` if ``spread0`` is ``None`` (the whole box), else
+    ``"gaussian"``. ``"gaussian"`` needs a ``spread0``.
+    """
+    spread = None if spread0 is None else as_spread("spread0", spread0, dim)
+    if init is None:
+        return ("uniform" if spread is None else "gaussian"), spread
+    init = as_choice("init", init, ("uniform", "gaussian"))
+    if init == "gaussian" and spread is None:
+        raise ValueError("init='gaussian' needs spread0= (its std in box half-widths)")
+    return init, spread
+
+
+def population_spread(pop: np.ndarray, halfwidth: np.ndarray) -> float:
+    """Mean per-dimension std of an ``(N, D)`` population in half-widths."""
+    return float(np.mean(pop.std(axis=0) / halfwidth))
+
+
+def nominal_spread(init: str, spread0: np.ndarray | None) -> float:
+    """The spread (half-widths) of an initial distribution: its std per dimension, averaged."""
+    if spread0 is None:
+        return float(1.0 / np.sqrt(3.0))
+    s = float(np.mean(spread0))
+    return s if init == "gaussian" else s / float(np.sqrt(3.0))
+
+
+def _losses(losses: Any) -> np.ndarray:
+    """``losses`` as a float64 array; ValueError unless every entry is a real number."""
+    if isinstance(losses, str | bytes):
+        raise ValueError(f"losses must be real numbers, got {losses!r}")
+    try:
+        a = np.asarray(losses)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"losses must be a 1-D array of real numbers: {err}") from None
+    if a.dtype == object:
+        items = a.reshape(-1).tolist()
+        bad = [
+            v for v in items if isinstance(v, bool) or not isinstance(v, int | float | np.number)
+        ]
+        bad += [v for v in items if isinstance(v, complex | np.complexfloating)]
+        if bad:
+            raise ValueError(
+                f"losses must be real numbers, got {bad[0]!r} ({type(bad[0]).__name__})"
+            )
+        a = np.asarray(items, dtype=np.float64).reshape(a.shape)
+    if a.dtype.kind not in "iuf" or a.dtype == np.bool_:
+        raise ValueError(f"losses must be real numbers, got dtype {a.dtype}")
+    return a.astype(np.float64)
 
 
 def minimize(

@@ -6,14 +6,25 @@ Evolutionary Computation*, Springer 2006; N. Hansen and A. Ostermeier, Evolution
 
 Defaults: every strategy parameter is pycma's default for the dimension, i.e. Table 2
 (``λ = 4 + ⌊3 ln D⌋``, ``μ = ⌊λ/2⌋``, logarithmic weights, ...); ``popsize`` may override λ.
-``sigma0=0.5`` as a fraction of the box half-width (float or ``(D,)``; on the normalised box
-``[-1, 1]^D`` it is the paper's σ(0) = 0.5). The mean starts at ``x0``.
+The mean starts at ``x0``.
 
+* **Initial step size** ``sigma0`` is a fraction of the box half-width (float or ``(D,)``). The
+  class default ``0.5`` is the zoo's generic default (a Gaussian of half the box around ``x0``),
+  *not* the paper's value: the paper gives σ(0) = 0.5 rad as "the step size or standard
+  deviation (search radius)" (§5.2), i.e. one search radius, which on the tracker's normalised
+  box (one half-width = one search radius) is ``sigma0=1.0`` — the mocap tracker sets that.
+  ``spread0`` is accepted as a synonym of ``sigma0`` (the generic name of the other algorithms);
+  ``init`` may only be ``"gaussian"`` (CMA-ES samples a Gaussian; ``"uniform"`` is a ValueError).
 * **Randomness**: pycma draws its normal numbers through the ``randn`` option, here bound to the
   optimizer's :class:`numpy.random.Generator`; pycma's ``seed`` option is set to NaN because a
   seed would make pycma reseed and then use the *global* ``np.random`` state.
 * **Quiet**: ``verbose=-9``, ``verb_log=0``, ``verb_disp=0``: no output, no log files.
-* **Bounds**: pycma's ``BoundTransform`` boundary handler with the box as ``bounds``.
+* **Bounds** (``boundary``): ``"clip"`` (default) gives pycma the box as ``bounds`` with its
+  ``BoundTransform`` boundary handler (pycma then also caps each coordinate's std at a third of
+  the box width, its ``maxstd_boundrange``; in 1-D pycma cannot apply that cap, so it is off
+  there). ``"reflect"`` and ``"none"`` run pycma *without* bounds: pycma learns from its own
+  samples; with ``"reflect"`` the rows handed out (and evaluated) are their mirror images in the
+  box, with ``"none"`` the samples themselves.
 * **Budget**: a generation is told to pycma only when complete; when the budget ends inside a
   generation only part of it is asked (those rows count for the best-so-far). If pycma's own
   termination criteria fire before the budget is spent (for example ``tolfun`` after
@@ -21,16 +32,32 @@ Defaults: every strategy parameter is pycma's default for the dimension, i.e. Ta
   :attr:`CMAES.restarts` records pycma's reasons.
 * **Invalid losses** are told to pycma as ``worst finite loss of the generation + max(1, |worst|)``
   (all-invalid generations as 0), which ranks them last.
+* **Estimates**: :meth:`CMAES.recommend` is the best row told; :meth:`CMAES.mean` pycma's mean
+  (bounded like a row).
+* **Warm start**: :meth:`CMAES.warm_state` carries pycma's mean, σ, covariance matrix ``C``, the
+  evolution paths ``p_c`` (``es.pc``) and ``p_σ`` (``es.adapt_sigma.ps``), and the diagonal
+  scaling (``es.sigma_vec.scaling``, with its path ``es.pc2``). The next optimizer builds its
+  ``CMAEvolutionStrategy`` at the carried mean (bounded into the box under ``"clip"``), then sets
+  ``es.sigma``, ``es.sigma_vec``, ``es.sm.C`` followed by ``es.sm.update_now(-1)`` and
+  ``es._updateBDfromSM()`` (the eigendecomposition; pycma's own ``_set_C_from`` does the same),
+  ``es.pc``, ``es.pc2`` and ``es.adapt_sigma.ps``. Iteration counters and the budget start
+  afresh; λ is the new optimizer's. A restart (pycma's termination) starts from ``sigma0`` again.
+* **Knobs**: ``sigma`` (log scale, ``1e-4 .. 2`` half-widths). :meth:`CMAES.spread` is
+  ``σ · sqrt(mean_i (sigma_vec_i² C_ii) / h_i²)``, i.e. σ·sqrt(mean eigenvalue of C) on the
+  normalised box.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
 from optimizers.base import GenerationalOptimizer
+from optimizers.checks import as_choice, as_int, as_spread
+from optimizers.warm import Knob, WarmState
 
 __all__ = ["CMAES"]
 
@@ -46,12 +73,16 @@ class _GeneratorRandn:
 
 
 class CMAES(GenerationalOptimizer):
-    """CMA-ES (pycma) with the paper's defaults (see the module docstring).
+    """CMA-ES (pycma) with the paper's strategy parameters (see the module docstring).
 
     Args:
-        sigma0: initial step size, fraction of the box half-width (default 0.5).
+        sigma0: initial step size, fraction of the box half-width (default 0.5, the zoo's
+            generic default; the paper's σ(0) is 1.0 on the tracker's box).
+        spread0: synonym of ``sigma0`` (give one of them).
+        init: ``"gaussian"`` (the only initial distribution of CMA-ES).
         popsize: λ (default pycma's / Table 2: ``4 + ⌊3 ln D⌋``).
         cma_options: further pycma options (``cma.CMAOptions``), for experts.
+        boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
 
     Attributes:
         sigma: pycma's current step size (settable).
@@ -60,28 +91,55 @@ class CMAES(GenerationalOptimizer):
     """
 
     name = "cmaes"
+    supports_warm_start = True
+    knobs = MappingProxyType(
+        {
+            "sigma": Knob(
+                "sigma",
+                1e-4,
+                2.0,
+                "log",
+                "pycma's step size σ, in box half-widths (times CMA_stds)",
+            )
+        }
+    )
 
     def __init__(
         self,
         dim: int | None = None,
         *,
-        sigma0: float | Sequence[float] = 0.5,
+        sigma0: float | Sequence[float] | None = None,
+        spread0: float | Sequence[float] | None = None,
+        init: str = "gaussian",
         popsize: int | None = None,
         cma_options: dict[str, Any] | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(dim, **kwargs)
-        s = np.broadcast_to(np.asarray(sigma0, dtype=np.float64), (self.dim,)).copy()
-        if np.any(~np.isfinite(s)) or np.any(s <= 0):
-            raise ValueError("sigma0 must be > 0 (fraction of the box half-width)")
-        if popsize is not None and (int(popsize) != popsize or popsize < 2):
-            raise ValueError(f"popsize must be an int >= 2, got {popsize!r}")
+        if init == "uniform":
+            raise ValueError(
+                "CMA-ES samples a Gaussian: init='uniform' is not meaningful for cmaes "
+                "(use init='gaussian' with sigma0= / spread0=)"
+            )
+        self.init = as_choice("init", init, ("gaussian",))
+        if sigma0 is not None and spread0 is not None:
+            raise ValueError("give sigma0= or spread0= (synonyms for CMA-ES), not both")
+        given = sigma0 if sigma0 is not None else spread0
+        name = "sigma0" if spread0 is None else "spread0"
+        s = as_spread(name, 0.5 if given is None else given, self.dim, positive=True)
+        if popsize is not None:
+            popsize = as_int("popsize", popsize, low=2)
+        if cma_options is not None and not isinstance(cma_options, dict):
+            raise ValueError(f"cma_options must be a dict, got {type(cma_options).__name__}")
         self.sigma0 = s
-        self.popsize = None if popsize is None else int(popsize)
+        self.popsize = popsize
         self.cma_options = dict(cma_options or {})
         self.restarts: list[dict[str, Any]] = []
         self._solutions: list[np.ndarray] | None = None
-        self.es = self._new_es(self.x0)
+        if self.warm_start is None:
+            self.es = self._new_es(self.x0)
+        else:
+            self.es = self._warm_es(self.warm_start)
 
     def _new_es(self, mean: np.ndarray) -> Any:
         import cma
@@ -91,19 +149,50 @@ class CMAES(GenerationalOptimizer):
         opts: dict[str, Any] = {
             "seed": float("nan"),
             "randn": _GeneratorRandn(self._rng),
-            "bounds": [self.lower.tolist(), self.upper.tolist()],
-            "BoundaryHandler": cma.BoundTransform,
             "verbose": -9,
             "verb_log": 0,
             "verb_disp": 0,
             "maxfevals": float("inf"),
         }
+        if self.boundary == "clip":
+            opts["bounds"] = [self.lower.tolist(), self.upper.tolist()]
+            opts["BoundaryHandler"] = cma.BoundTransform
+            if self.dim == 1:  # pycma cannot cap a 1-D std (its DiagonalDecoding needs D > 1)
+                opts["maxstd"] = float("inf")
         if not np.allclose(stds, 1.0):
             opts["CMA_stds"] = stds.tolist()
         if self.popsize is not None:
             opts["popsize"] = self.popsize
         opts.update(self.cma_options)
         return cma.CMAEvolutionStrategy(np.array(mean, dtype=np.float64), scale, opts)
+
+    def _warm_es(self, state: WarmState) -> Any:
+        from cma.transformations import DiagonalDecoding
+
+        d = self.dim
+        mean = state.array("mean", (d,))
+        sigma = float(state.array("sigma", ()))
+        c = state.array("C", (d, d))
+        if not sigma > 0:
+            raise ValueError(f"corrupt WarmState for 'cmaes': sigma must be > 0, got {sigma}")
+        if not np.allclose(c, c.T) or np.linalg.eigvalsh(0.5 * (c + c.T)).min() <= 0:
+            raise ValueError("corrupt WarmState for 'cmaes': C must be symmetric positive definite")
+        scaling = state.array("scaling", (d,))
+        if np.any(scaling <= 0):
+            raise ValueError("corrupt WarmState for 'cmaes': scaling must be > 0")
+        pc, ps, pc2 = (state.array(k, (d,)) for k in ("pc", "ps", "pc2"))
+        start = np.clip(mean, self.lower, self.upper) if self.boundary == "clip" else mean
+        es = self._new_es(start)
+        es.sigma = sigma
+        es.sigma_vec = DiagonalDecoding(scaling.copy())
+        es.sm.C = c.copy()
+        es.sm.update_now(-1)
+        es._updateBDfromSM()
+        es.pc = pc.copy()
+        es.pc2 = pc2.copy()
+        if hasattr(es.adapt_sigma, "ps"):
+            es.adapt_sigma.ps = ps.copy()
+        return es
 
     @property
     def sigma(self) -> float:
@@ -112,9 +201,36 @@ class CMAES(GenerationalOptimizer):
 
     @sigma.setter
     def sigma(self, value: float) -> None:
-        if not float(value) > 0:
-            raise ValueError(f"sigma must be > 0, got {value}")
+        if isinstance(value, bool) or not float(value) > 0 or not np.isfinite(float(value)):
+            raise ValueError(f"sigma must be a finite real > 0, got {value!r}")
         self.es.sigma = float(value)
+
+    def mean(self) -> np.ndarray:
+        """``(D,)`` pycma's mean (bounded like a row; unbounded under ``boundary="none"``)."""
+        return self._bound(np.array(self.es.mean, dtype=np.float64)[None, :])[0]
+
+    def spread(self) -> float:
+        """``σ · sqrt(mean_i stds_i² / h_i²)`` with pycma's per-coordinate std (half-widths)."""
+        stds = np.asarray(self.es.stds, dtype=np.float64) * np.ones(self.dim)
+        return float(np.sqrt(np.mean((stds / self.halfwidth) ** 2)))
+
+    def warm_state(self) -> WarmState:
+        """Mean, σ, covariance, paths and diagonal scaling of pycma (see the module docstring)."""
+        es, d = self.es, self.dim
+        return WarmState(
+            self.name,
+            d,
+            {
+                "mean": np.array(es.mean, dtype=np.float64),
+                "sigma": float(es.sigma),
+                "C": np.array(es.sm.C, dtype=np.float64).reshape(d, d),
+                "pc": np.array(es.pc, dtype=np.float64),
+                "ps": np.array(getattr(es.adapt_sigma, "ps", np.zeros(d)), dtype=np.float64),
+                "pc2": np.array(es.pc2, dtype=np.float64) * np.ones(d),
+                "scaling": np.asarray(es.sigma_vec.scaling, dtype=np.float64) * np.ones(d),
+            },
+            positions=("mean",),
+        )
 
     def _sample_generation(self) -> np.ndarray:
         reasons = dict(self.es.stop())

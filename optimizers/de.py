@@ -32,19 +32,36 @@ rules above are this implementation's reading. Initial ``α`` are uniform in ``[
 ``r1, r2, r3`` distinct and different from ``i``.
 
 Defaults (Table 3): ``popsize=10`` (N), ``n_placing = n_leading = n_correcting = 5``,
-``CR=0.9``, ``F=0.5``; initial population uniform in the box (``spread0=None``) or, if
-``spread0`` is given, ``x0 + spread0 · h · N(0, I)``. Trial vectors outside the box are clipped
-onto it. Invalid losses rank worst and never replace a valid member.
+``CR=0.9``, ``F=0.5``. Initial population (``init``, ``spread0`` in half-widths): by default
+uniform over the whole box (``spread0=None``) or, if ``spread0`` is given, Gaussian
+``x0 + spread0 · h · N(0, I)``; ``init="uniform"`` with a ``spread0`` draws uniformly in
+``x0 ± spread0 · h`` intersected with the box, ``init="gaussian"`` needs a ``spread0``. Trial
+vectors outside the box are treated by ``boundary`` (default: clipped onto it). Invalid losses
+rank worst and never replace a valid member.
+
+Estimates: :meth:`~_DEBase.recommend` is the best member (the best row told);
+:meth:`~_DEBase.mean` the population's mean. :meth:`~_DEBase.spread`: the population's mean
+per-dimension std in half-widths.
+
+Warm start: :meth:`~_DEBase.warm_state` holds the population ``(N, D)`` and, for :class:`DE`, each
+member's ``(α_L, α_C)``. The losses are *not* carried (they belong to the previous problem): the
+warm-started optimizer's first generation is the carried population itself, evaluated afresh,
+after which the run goes on as usual. ``popsize`` must match the carried population.
+
+Knobs: ``F`` (``0.05 .. 1.5``) and ``CR`` (``0 .. 1``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
-from optimizers.base import GenerationalOptimizer
+from optimizers.base import GenerationalOptimizer, initial_shape, nominal_spread, population_spread
+from optimizers.checks import as_int, as_real
+from optimizers.warm import Knob, WarmState
 
 __all__ = ["DE", "DERand1Bin"]
 
@@ -67,6 +84,14 @@ def _pick_ranked(mask: np.ndarray, dist: np.ndarray, alpha: np.ndarray) -> np.nd
 class _DEBase(GenerationalOptimizer):
     """Population, F / CR, initialisation, crossover and selection shared by both DE schemes."""
 
+    supports_warm_start = True
+    knobs = MappingProxyType(
+        {
+            "F": Knob("F", 0.05, 1.5, "linear", "differential weight F"),
+            "CR": Knob("CR", 0.0, 1.0, "linear", "crossover rate CR"),
+        }
+    )
+
     def __init__(
         self,
         dim: int | None = None,
@@ -75,21 +100,19 @@ class _DEBase(GenerationalOptimizer):
         F: float = 0.5,
         CR: float = 0.9,
         spread0: float | Sequence[float] | None = None,
+        init: str | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(dim, **kwargs)
-        if int(popsize) != popsize or popsize < 4:
-            raise ValueError(f"popsize must be an int >= 4, got {popsize!r}")
-        self.popsize = int(popsize)
+        self.popsize = as_int("popsize", popsize, low=4)
         self.F = F
         self.CR = CR
-        self.spread0 = (
-            None
-            if spread0 is None
-            else np.broadcast_to(np.asarray(spread0, dtype=np.float64), (self.dim,)).copy()
-        )
+        self.init, self.spread0 = initial_shape(init, spread0, self.dim)
         self._pop: np.ndarray | None = None
         self._fit: np.ndarray | None = None
+        self._carried: np.ndarray | None = None
+        if self.warm_start is not None:
+            self._carried = self.warm_start.array("population", (self.popsize, self.dim))
 
     @property
     def F(self) -> float:
@@ -98,9 +121,7 @@ class _DEBase(GenerationalOptimizer):
 
     @F.setter
     def F(self, value: float) -> None:
-        if not float(value) > 0:
-            raise ValueError(f"F must be > 0, got {value}")
-        self._F = float(value)
+        self._F = as_real("F", value, low=0.0, low_open=True)
 
     @property
     def CR(self) -> float:
@@ -109,19 +130,47 @@ class _DEBase(GenerationalOptimizer):
 
     @CR.setter
     def CR(self, value: float) -> None:
-        if not 0.0 <= float(value) <= 1.0:
-            raise ValueError(f"CR must be in [0, 1], got {value}")
-        self._CR = float(value)
+        self._CR = as_real("CR", value, low=0.0, high=1.0)
 
     @property
     def population(self) -> np.ndarray | None:
         """``(N, D)`` current population (``None`` before the first generation is told)."""
         return None if self._pop is None else self._pop.copy()
 
+    def mean(self) -> np.ndarray:
+        """``(D,)`` the population's mean (before the first generation is told: ``x0``, or the
+        carried population's mean)."""
+        pop = self._pop if self._pop is not None else self._carried
+        return np.array(self.x0) if pop is None else pop.mean(axis=0)
+
+    def spread(self) -> float:
+        """The population's mean per-dimension std in half-widths (before the first generation:
+        the initial distribution's)."""
+        pop = self._pop if self._pop is not None else self._carried
+        if pop is None:
+            return nominal_spread(self.init, self.spread0)
+        return population_spread(pop, self.halfwidth)
+
+    def warm_state(self) -> WarmState:
+        """The population (``(N, D)``; before the first generation, the initial one is not yet
+        drawn and the state holds ``x0`` repeated, or the carried population)."""
+        pop = self._pop if self._pop is not None else self._carried
+        if pop is None:
+            pop = np.repeat(self.x0[None, :], self.popsize, axis=0)
+        return WarmState(
+            self.name, self.dim, {"population": pop.copy(), **self._warm_extra()}, ("population",)
+        )
+
+    def _warm_extra(self) -> dict[str, Any]:
+        return {}
+
     def _initial(self) -> np.ndarray:
+        if self._carried is not None:
+            return self._carried.copy()
         n = self.popsize
-        if self.spread0 is None:
-            return self._rng.uniform(self.lower, self.upper, size=(n, self.dim))
+        if self.init == "uniform":
+            return self._initial_cloud(n, self.x0, self.spread0, "uniform")
+        assert self.spread0 is not None
         return self.x0 + self._rng.standard_normal((n, self.dim)) * (self.spread0 * self.halfwidth)
 
     def _crossover(self, target: np.ndarray, donor: np.ndarray) -> np.ndarray:
@@ -156,7 +205,8 @@ class DERand1Bin(_DEBase):
     """Classic DE/rand/1/bin (eq. 15–16).
 
     Args:
-        popsize: N (default 10, >= 4). F: 0.5. CR: 0.9. spread0: see the module docstring.
+        popsize: N (default 10, >= 4). F: 0.5. CR: 0.9. spread0, init: see the module docstring.
+        boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
     """
 
     name = "de-rand-1-bin"
@@ -177,7 +227,8 @@ class DE(_DEBase):
     Args:
         popsize: N (default 10). n_placing, n_leading, n_correcting: N_P, N_L, N_C (default 5).
         F: 0.5. CR: 0.9. alpha_sigma: std of the random alteration of α (default 0.1).
-        spread0: see the module docstring.
+        spread0, init: see the module docstring.
+        boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
 
     Attributes:
         alphas: ``(N, 2)`` each member's ``(α_L, α_C)``.
@@ -197,28 +248,29 @@ class DE(_DEBase):
         CR: float = 0.9,
         alpha_sigma: float = 0.1,
         spread0: float | Sequence[float] | None = None,
+        init: str | None = None,
         **kwargs: Any,
     ) -> None:
-        super().__init__(dim, popsize=popsize, F=F, CR=CR, spread0=spread0, **kwargs)
-        for label, v in (
-            ("n_placing", n_placing),
-            ("n_leading", n_leading),
-            ("n_correcting", n_correcting),
-        ):
-            if int(v) != v or not 1 <= v <= self.popsize:
-                raise ValueError(
-                    f"{label} must be an int in [1, popsize={self.popsize}], got {v!r}"
-                )
+        super().__init__(dim, popsize=popsize, F=F, CR=CR, spread0=spread0, init=init, **kwargs)
         self.n_placing, self.n_leading, self.n_correcting = (
-            int(n_placing),
-            int(n_leading),
-            int(n_correcting),
+            as_int(label, v, low=1, high=self.popsize)
+            for label, v in (
+                ("n_placing", n_placing),
+                ("n_leading", n_leading),
+                ("n_correcting", n_correcting),
+            )
         )
-        if not alpha_sigma >= 0:
-            raise ValueError(f"alpha_sigma must be >= 0, got {alpha_sigma}")
-        self.alpha_sigma = float(alpha_sigma)
-        self.alphas = self._rng.uniform(0.0, 1.0, size=(self.popsize, 2))
+        self.alpha_sigma = as_real("alpha_sigma", alpha_sigma, low=0.0)
+        if self.warm_start is None:
+            self.alphas = self._rng.uniform(0.0, 1.0, size=(self.popsize, 2))
+        else:
+            self.alphas = self.warm_start.array("alphas", (self.popsize, 2))
+            if np.any(self.alphas < 0) or np.any(self.alphas > 1):
+                raise ValueError("corrupt WarmState for 'de': alphas must be in [0, 1]")
         self._trial_alphas: np.ndarray | None = None
+
+    def _warm_extra(self) -> dict[str, Any]:
+        return {"alphas": self.alphas.copy()}
 
     def _donors(self) -> np.ndarray:
         assert self._pop is not None and self._fit is not None

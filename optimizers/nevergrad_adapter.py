@@ -14,6 +14,18 @@ the options, e.g. ``make("ng:ParametrizedCMA", ..., popsize=12)``).
 * Seeding: the parametrization's ``random_state`` (which nevergrad optimizers draw from) is a
   ``numpy.random.RandomState`` seeded from the Generator.
 * Batches: ``num_workers = batch_size`` (default 10) and ``ask(n)`` asks nevergrad ``n`` times.
+  Sequential optimizers (nevergrad's ``no_parallelization``: NelderMead, Cobyla, SQP, BOBYQA, ...)
+  run with the batch they support, 1: their default ``batch_size`` is 1, a larger one is a
+  ValueError, and one row must be told before the next is asked (:attr:`askable`).
+* Bounds (``boundary``): ``"clip"`` (default) and ``"reflect"`` give nevergrad the bounded
+  ``ng.p.Array`` (nevergrad's own bounding: its default, "bouncing"), the zoo then clips /
+  reflects as a last line of defence; ``"none"`` gives an unbounded Array (the box then only sets
+  the mutation scale).
+* Failures: an exception raised inside nevergrad (while building, asking or telling) becomes a
+  :class:`NevergradError` naming the optimizer and carrying nevergrad's message; the zoo's bench
+  records it as a failed run.
+* Warm starts: not supported (``supports_warm_start = False``; :meth:`warm_state` is ``None``):
+  nevergrad has no general way to hand an optimizer's state to a new problem. No knobs.
 * Budget: nevergrad's ``budget`` is the zoo budget; the base class never asks more.
 * Invalid losses are told as ``1e20`` (nevergrad clips anything from ``5e20`` on, warning).
 * Global state: some nevergrad code paths touch the global ``np.random`` state; every call into
@@ -23,14 +35,22 @@ the options, e.g. ``make("ng:ParametrizedCMA", ..., popsize=12)``).
 from __future__ import annotations
 
 import contextlib
+import functools
 from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
 
 from optimizers.base import Optimizer
+from optimizers.checks import as_int, as_spread
 
-__all__ = ["NevergradOptimizer", "nevergrad_factory", "nevergrad_names"]
+__all__ = [
+    "NevergradError",
+    "NevergradOptimizer",
+    "buildable_nevergrad_names",
+    "nevergrad_factory",
+    "nevergrad_names",
+]
 
 _BAD_LOSS = 1.0e20  # below nevergrad's 5e20 cap, which warns
 
@@ -45,9 +65,36 @@ def _global_numpy_state_kept() -> Iterator[None]:
         np.random.set_state(state)  # noqa: NPY002
 
 
+class NevergradError(RuntimeError):
+    """An exception raised inside nevergrad, named after the optimizer (``ng:<Name>``)."""
+
+
+@contextlib.contextmanager
+def _nevergrad_call(name: str, what: str) -> Iterator[None]:
+    """Run a call into nevergrad; any exception becomes a :class:`NevergradError`."""
+    try:
+        with _global_numpy_state_kept():
+            yield
+    except (ValueError, NevergradError):
+        raise
+    except Exception as err:
+        raise NevergradError(
+            f"ng:{name} failed inside nevergrad during {what}: {type(err).__name__}: {err}"
+        ) from err
+
+
+def _ng() -> Any:
+    """``import nevergrad`` (its first import draws from the global ``np.random`` state, which is
+    restored)."""
+    with _global_numpy_state_kept():
+        import nevergrad
+
+    return nevergrad
+
+
 def nevergrad_names() -> list[str]:
     """Names usable after ``ng:``: the registry keys and the configurable families."""
-    import nevergrad as ng
+    ng = _ng()
 
     fams = [
         n for n in dir(ng.families) if n[:1].isupper() and isinstance(getattr(ng.families, n), type)
@@ -55,9 +102,30 @@ def nevergrad_names() -> list[str]:
     return sorted(set(ng.optimizers.registry) | set(fams))
 
 
+@functools.cache
+def buildable_nevergrad_names() -> tuple[str, ...]:
+    """The names of :func:`nevergrad_names` that build with default options.
+
+    Each is built once (per process, cached) on a tiny problem (``dim=2``, ``budget=4``); names
+    that raise (families such as ``Chaining`` that need arguments, ...) are left out.
+    """
+    import warnings
+
+    ok = []
+    for n in nevergrad_names():
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                NevergradOptimizer(n, 2, budget=4, rng=0)
+        except Exception:  # a name that does not build is left out, by design
+            continue
+        ok.append(n)
+    return tuple(ok)
+
+
 def nevergrad_factory(name: str) -> tuple[Any, bool]:
     """``(factory, takes_options)`` for a nevergrad name; ValueError if unknown."""
-    import nevergrad as ng
+    ng = _ng()
 
     if name in ng.optimizers.registry:
         return ng.optimizers.registry[name], False
@@ -72,7 +140,9 @@ class NevergradOptimizer(Optimizer):
 
     Args:
         optimizer: nevergrad name (without ``ng:``).
-        batch_size: natural batch and nevergrad's ``num_workers`` (default 10).
+        batch_size: natural batch and nevergrad's ``num_workers`` (default 10; 1 for sequential
+            optimizers, which accept no other).
+        boundary: ``"clip"``, ``"reflect"`` or ``"none"`` (see the module docstring).
         sigma0: optional mutation scale, fraction of the box half-width (float or ``(D,)``).
         **options: constructor arguments of a nevergrad family (only for families).
 
@@ -81,27 +151,32 @@ class NevergradOptimizer(Optimizer):
     """
 
     name = "ng"
+    supports_warm_start = False
 
     def __init__(
         self,
         optimizer: str,
         dim: int | None = None,
         *,
-        batch_size: int = 10,
+        batch_size: int | None = None,
         sigma0: float | Sequence[float] | None = None,
         lower: Any = None,
         upper: Any = None,
         budget: int,
         rng: Any = None,
         x0: Any = None,
+        boundary: str = "clip",
+        warm_start: Any = None,
         **options: Any,
     ) -> None:
-        import nevergrad as ng
+        ng = _ng()
 
-        super().__init__(dim, lower=lower, upper=upper, budget=budget, rng=rng, x0=x0)
-        if int(batch_size) != batch_size or batch_size < 1:
-            raise ValueError(f"batch_size must be an int >= 1, got {batch_size!r}")
-        self._batch = int(batch_size)
+        super().__init__(
+            dim, lower=lower, upper=upper, budget=budget, rng=rng, x0=x0, boundary=boundary,
+            warm_start=warm_start,
+        )  # fmt: skip
+        if not isinstance(optimizer, str):
+            raise ValueError(f"optimizer must be a nevergrad name, got {optimizer!r}")
         factory, takes_options = nevergrad_factory(optimizer)
         if options and not takes_options:
             raise ValueError(
@@ -109,20 +184,31 @@ class NevergradOptimizer(Optimizer):
                 "sigma0 — use a configurable family such as ng:ParametrizedCMA for options"
             )
         self.optimizer_name = optimizer
-        sigma = None
-        if sigma0 is not None:
-            sigma = np.broadcast_to(np.asarray(sigma0, dtype=np.float64), (self.dim,))
-            if np.any(~np.isfinite(sigma)) or np.any(sigma <= 0):
-                raise ValueError("sigma0 must be > 0 (fraction of the box half-width)")
+        sigma = None if sigma0 is None else as_spread("sigma0", sigma0, self.dim, positive=True)
         seed = int(self._rng.integers(2**32))
-        with _global_numpy_state_kept():  # ng.p.Array(lower=, upper=) touches np.random
+        with _nevergrad_call(optimizer, "construction"):
             if takes_options:
                 factory = factory(**options)
-            param = ng.p.Array(
-                init=np.array(self.x0), lower=np.array(self.lower), upper=np.array(self.upper)
+        self.sequential = bool(getattr(factory, "no_parallelization", False))
+        if batch_size is None:
+            batch_size = 1 if self.sequential else 10
+        self._batch = as_int("batch_size", batch_size, low=1)
+        if self.sequential and self._batch != 1:
+            raise ValueError(
+                f"ng:{optimizer} is sequential (nevergrad's no_parallelization): batch_size must "
+                f"be 1, got {self._batch}"
             )
-            if sigma is not None:
-                param.set_mutation(sigma=sigma * self.halfwidth)
+        # ng.p.Array(lower=, upper=) touches np.random: _nevergrad_call restores it
+        with _nevergrad_call(optimizer, "construction"):
+            if self.boundary == "none":
+                param = ng.p.Array(init=np.array(self.x0))
+                param.set_mutation(sigma=(1.0 if sigma is None else sigma) * self.halfwidth)
+            else:
+                param = ng.p.Array(
+                    init=np.array(self.x0), lower=np.array(self.lower), upper=np.array(self.upper)
+                )
+                if sigma is not None:
+                    param.set_mutation(sigma=sigma * self.halfwidth)
             param.random_state = np.random.RandomState(seed)
             self.ng_optimizer = factory(
                 parametrization=param, budget=self.budget, num_workers=self._batch
@@ -132,8 +218,11 @@ class NevergradOptimizer(Optimizer):
     def _default_n(self) -> int:
         return self._batch
 
+    def _ask_limit(self) -> int | None:
+        return 1 - self.pending if self.sequential else None
+
     def _ask(self, n: int) -> np.ndarray:
-        with _global_numpy_state_kept():
+        with _nevergrad_call(self.optimizer_name, "ask()"):
             cands = [self.ng_optimizer.ask() for _ in range(n)]
         first = self._next_ticket
         for k, c in enumerate(cands):
@@ -141,7 +230,7 @@ class NevergradOptimizer(Optimizer):
         return np.stack([np.asarray(c.value, dtype=np.float64) for c in cands])
 
     def _tell(self, x: np.ndarray, losses: np.ndarray, tickets: np.ndarray) -> None:
-        with _global_numpy_state_kept():
+        with _nevergrad_call(self.optimizer_name, "tell()"):
             for t, f in zip(tickets.tolist(), losses.tolist(), strict=True):
                 loss = f if np.isfinite(f) else _BAD_LOSS
                 self.ng_optimizer.tell(self._candidates.pop(t), loss)

@@ -2,7 +2,8 @@
 
 Source: J. Bandouch, F. Engstler and M. Beetz, "Evaluation of hierarchical sampling strategies in
 3D human pose estimation", BMVC 2008 (partitioned sampling: J. MacCormick and M. Isard, ECCV
-2000); as used in the paper this project reproduces (§4.1.2).
+2000); as used in the paper this project reproduces (§4.1.2). PSAPF is
+:class:`~optimizers.apf.APF` with partitions: both are built by one construction.
 
 The search space is partitioned into blocks of DOF indices (``partitions``, in order; default the
 whole space as one block, which is plain :class:`~optimizers.apf.APF`). An APF of ``L`` layers
@@ -10,7 +11,8 @@ runs in each partition in turn: a layer diffuses only its partition's DOF, the p
 DOF) is carried on, and weighted resampling links consecutive layers and partitions. The first
 layer of a partition diffuses it by ``spread0`` around the carried particles (its DOF have not
 been diffused yet, so their covariance is zero); later layers use the covariance-proportional
-noise of eq. 6. DOF in no partition stay at ``x0``.
+noise of eq. 6. DOF in no partition stay at ``x0`` (after a warm start: at their carried
+values). Warm starts, knobs and the initial distribution are those of APF.
 
 Defaults: ``layers=10``, ``particles = budget // (len(partitions) · layers)`` (remainder spread
 over the last layers), other options as :class:`~optimizers.apf.APF`.
@@ -24,32 +26,9 @@ from typing import Any
 import numpy as np
 
 from optimizers.apf import APF
+from optimizers.blocks import as_blocks
 
-__all__ = ["PSAPF", "as_blocks"]
-
-
-def as_blocks(blocks: Any, dim: int, *, what: str = "blocks") -> list[np.ndarray]:
-    """Validate a sequence of DOF index blocks: non-empty int arrays in ``[0, dim)``, disjoint."""
-    if isinstance(blocks, np.ndarray) and blocks.ndim == 1:
-        blocks = [blocks]
-    try:
-        out = [np.asarray(b) for b in blocks]
-    except TypeError:
-        raise ValueError(f"{what} must be a sequence of index arrays, got {blocks!r}") from None
-    if not out:
-        raise ValueError(f"{what} must hold at least one block of DOF indices")
-    seen: set[int] = set()
-    for k, b in enumerate(out):
-        if b.ndim != 1 or b.size == 0 or not np.issubdtype(b.dtype, np.integer):
-            raise ValueError(f"{what}[{k}] must be a non-empty 1-D array of ints, got {b!r}")
-        if b.min() < 0 or b.max() >= dim:
-            raise ValueError(f"{what}[{k}] has indices outside [0, {dim}): {b.tolist()}")
-        dup = seen.intersection(b.tolist())
-        if dup or len(set(b.tolist())) != b.size:
-            raise ValueError(f"{what} must be disjoint; index {sorted(dup or b.tolist())} repeats")
-        seen.update(b.tolist())
-        out[k] = b.astype(np.int64)
-    return out
+__all__ = ["PSAPF", "as_blocks"]  # as_blocks: re-exported from optimizers.blocks, its home
 
 
 class PSAPF(APF):
@@ -58,8 +37,8 @@ class PSAPF(APF):
     Args:
         partitions: sequence of ``(k,)`` int arrays of DOF indices, disjoint, in order
             (default: one block with every DOF).
-        layers, particles, survival_rate, noise_scale, min_spread, spread0, weighting: as
-            :class:`~optimizers.apf.APF`, per partition.
+        layers, particles, survival_rate, noise_scale, min_spread, spread0, init, weighting,
+            boundary, warm_start: as :class:`~optimizers.apf.APF`, per partition.
 
     Attributes:
         partitions: the validated blocks.
@@ -79,16 +58,14 @@ class PSAPF(APF):
         noise_scale: float = 0.5,
         min_spread: float = 1e-3,
         spread0: float | Sequence[float] = 0.5,
+        init: str = "gaussian",
         weighting: str = "power",
         **kwargs: Any,
     ) -> None:
-        super(APF, self).__init__(dim, **kwargs)
-        if partitions is None:
-            self._blocks = [np.arange(self.dim)]
-        else:
-            self._blocks = as_blocks(partitions, self.dim, what="partitions")
-        self._init_schedule(layers, particles, spread0, noise_scale, min_spread, weighting)
-        self.survival_rate = survival_rate
+        self._build(
+            dim, partitions, layers, particles, survival_rate, noise_scale, min_spread, spread0,
+            init, weighting, kwargs,
+        )  # fmt: skip
 
     @property
     def partitions(self) -> list[np.ndarray]:

@@ -15,11 +15,27 @@ After each move the inertia follows eq. 19, ``ω(c) = ω_max / e^c`` with ``c`` 
 ``ω ← max(ω_min, ω · e^{-Δc})`` so that an :attr:`PSO.inertia` set from outside (for example by
 a learning agent) is continued by the schedule.
 
-Boundary handling: velocities are clamped to ``±vmax · (upper − lower)`` per component, positions
-are clipped onto the box and the velocity component that hit a wall is set to zero (absorbing
-walls). Initial positions are uniform in the box (``spread0=None``) or
-``x0 + spread0 · h · N(0, I)``; initial velocities are uniform in ``±vmax · (upper − lower)``.
-Invalid losses never become a personal or global best.
+Boundary handling: velocities are clamped to ``±vmax · (upper − lower)`` per component (always).
+Positions (``boundary``): ``"clip"`` (default) clips them onto the box and sets the velocity
+component that hit a wall to zero (absorbing walls); ``"reflect"`` mirrors them at the walls and
+reverses that velocity component; ``"none"`` leaves them unbounded. Initial positions
+(``init``, ``spread0``; as :class:`~optimizers.de.DE`): uniform in the box by default
+(``spread0=None``), Gaussian ``x0 + spread0 · h · N(0, I)`` when ``spread0`` is given, or uniform
+in ``x0 ± spread0 · h`` (``init="uniform"``); initial velocities are uniform in
+``±vmax · (upper − lower)``. Invalid losses never become a personal or global best.
+
+Estimates: :meth:`PSO.recommend` is the best row told (the swarm's best-ever); :meth:`PSO.mean`
+the swarm's mean position. :attr:`PSO.population`, :attr:`PSO.velocities` and
+:attr:`PSO.personal_bests` expose the swarm; :meth:`PSO.spread` is the positions' mean
+per-dimension std in half-widths.
+
+Warm start: :meth:`PSO.warm_state` holds positions, velocities and personal-best positions. The
+warm-started swarm's first generation is the carried positions (evaluated afresh) with the carried
+velocities; the personal bests' losses belong to the previous problem, so each particle's personal
+best restarts at its first evaluated position (the carried personal bests are in the state, and
+are recentred with it, for clients that want them). The inertia schedule starts afresh.
+
+Knobs: ``inertia`` (``0.1 .. 2.0``).
 
 Defaults (Table 3): ``popsize=10`` (N), ``phi1 = phi2 = 2.0``, ``w_max=2.0``, ``w_min=0.1``;
 ``vmax=0.5`` (not given by the paper: half the box width).
@@ -28,11 +44,14 @@ Defaults (Table 3): ``popsize=10`` (N), ``phi1 = phi2 = 2.0``, ``w_max=2.0``, ``
 from __future__ import annotations
 
 from collections.abc import Sequence
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
-from optimizers.base import GenerationalOptimizer
+from optimizers.base import GenerationalOptimizer, initial_shape, nominal_spread, population_spread
+from optimizers.checks import as_int, as_real
+from optimizers.warm import Knob, WarmState
 
 __all__ = ["PSO", "inertia_schedule"]
 
@@ -50,6 +69,8 @@ class PSO(GenerationalOptimizer):
         popsize: N (default 10). phi1, phi2: 2.0. w_max: 2.0. w_min: 0.1.
         vmax: velocity clamp, fraction of the box width (default 0.5).
         spread0: ``None`` (uniform start) or fraction of the half-width around ``x0``.
+        init: ``None`` (see ``spread0``), ``"uniform"`` or ``"gaussian"``.
+        boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
 
     Attributes:
         inertia: ω used by the next move (settable).
@@ -58,6 +79,10 @@ class PSO(GenerationalOptimizer):
     """
 
     name = "pso"
+    supports_warm_start = True
+    knobs = MappingProxyType(
+        {"inertia": Knob("inertia", 0.1, 2.0, "linear", "inertia ω of the next move")}
+    )
 
     def __init__(
         self,
@@ -70,32 +95,37 @@ class PSO(GenerationalOptimizer):
         w_min: float = 0.1,
         vmax: float = 0.5,
         spread0: float | Sequence[float] | None = None,
+        init: str | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(dim, **kwargs)
-        if int(popsize) != popsize or popsize < 1:
-            raise ValueError(f"popsize must be an int >= 1, got {popsize!r}")
-        if not (w_max > 0 and 0 < w_min <= w_max):
+        self.popsize = as_int("popsize", popsize, low=1)
+        self.phi1 = as_real("phi1", phi1, low=0.0)
+        self.phi2 = as_real("phi2", phi2, low=0.0)
+        w_max = as_real("w_max", w_max, low=0.0, low_open=True)
+        w_min = as_real("w_min", w_min, low=0.0, low_open=True)
+        if not w_min <= w_max:
             raise ValueError(f"need 0 < w_min <= w_max, got w_min={w_min}, w_max={w_max}")
-        if not vmax > 0:
-            raise ValueError(f"vmax must be > 0, got {vmax}")
-        self.popsize = int(popsize)
-        self.phi1, self.phi2 = float(phi1), float(phi2)
-        self.w_max, self.w_min = float(w_max), float(w_min)
+        vmax = as_real("vmax", vmax, low=0.0, low_open=True)
+        self.w_max, self.w_min = w_max, w_min
         self.g_max = max(1, self.budget // self.popsize)
         self.delta_c = float(np.log(10.0 * self.w_max) / self.g_max)
         self.inertia = self.w_max
         self.inertia_history: list[float] = []
-        self.spread0 = (
-            None
-            if spread0 is None
-            else np.broadcast_to(np.asarray(spread0, dtype=np.float64), (self.dim,)).copy()
-        )
+        self.init, self.spread0 = initial_shape(init, spread0, self.dim)
         self._vmax = float(vmax) * (self.upper - self.lower)
         self._x: np.ndarray | None = None
         self._v: np.ndarray | None = None
         self._p: np.ndarray | None = None
         self._pf: np.ndarray | None = None
+        self._carried: tuple[np.ndarray, np.ndarray] | None = None
+        if self.warm_start is not None:
+            shape = (self.popsize, self.dim)
+            self._carried = (
+                self.warm_start.array("positions", shape),
+                self.warm_start.array("velocities", shape),
+            )
+            self.warm_start.array("personal_bests", shape)  # checked, see the module docstring
 
     @property
     def inertia(self) -> float:
@@ -106,16 +136,69 @@ class PSO(GenerationalOptimizer):
     def inertia(self, value: float) -> None:
         if not float(value) > 0:
             raise ValueError(f"inertia must be > 0, got {value}")
-        self._inertia = float(value)
+        self._inertia = as_real("inertia", value, low=0.0, low_open=True)
+
+    @property
+    def population(self) -> np.ndarray | None:
+        """``(N, D)`` current positions (``None`` before the first generation is sampled)."""
+        return None if self._x is None else self._x.copy()
+
+    @property
+    def velocities(self) -> np.ndarray | None:
+        """``(N, D)`` current velocities (``None`` before the first generation is sampled)."""
+        return None if self._v is None else self._v.copy()
+
+    @property
+    def personal_bests(self) -> np.ndarray | None:
+        """``(N, D)`` personal-best positions (``None`` before the first generation is told)."""
+        return None if self._p is None else self._p.copy()
+
+    def mean(self) -> np.ndarray:
+        """``(D,)`` the swarm's mean position (``x0`` before the first generation)."""
+        if self._x is not None:
+            return self._x.mean(axis=0)
+        return np.array(self.x0) if self._carried is None else self._carried[0].mean(axis=0)
+
+    def spread(self) -> float:
+        """Mean per-dimension std of the positions in half-widths (before the first generation:
+        the initial distribution's)."""
+        if self._x is not None:
+            return population_spread(self._x, self.halfwidth)
+        if self._carried is not None:
+            return population_spread(self._carried[0], self.halfwidth)
+        return nominal_spread(self.init, self.spread0)
+
+    def warm_state(self) -> WarmState:
+        """Positions, velocities and personal bests ``(N, D)`` (see the module docstring)."""
+        if self._x is not None:
+            x, v = self._x, self._v
+        elif self._carried is not None:
+            x, v = self._carried
+        else:
+            x = np.repeat(self.x0[None, :], self.popsize, axis=0)
+            v = np.zeros_like(x)
+        p = self._p if self._p is not None else x
+        return WarmState(
+            self.name,
+            self.dim,
+            {"positions": x.copy(), "velocities": np.array(v), "personal_bests": p.copy()},
+            positions=("positions", "personal_bests"),
+        )
 
     def _sample_generation(self) -> np.ndarray:
         n, d = self.popsize, self.dim
         if self._x is None:
-            if self.spread0 is None:
-                x = self._rng.uniform(self.lower, self.upper, size=(n, d))
+            if self._carried is not None:
+                x, v0 = self._carried
+                self._x = self._bound_positions(x)
+                self._v = np.clip(v0, -self._vmax, self._vmax)
+                return self._x.copy()
+            if self.init == "uniform":
+                x = self._initial_cloud(n, self.x0, self.spread0, "uniform")
             else:
+                assert self.spread0 is not None
                 x = self.x0 + self._rng.standard_normal((n, d)) * (self.spread0 * self.halfwidth)
-            self._x = np.clip(x, self.lower, self.upper)
+            self._x = self._bound_positions(x)
             self._v = self._rng.uniform(-self._vmax, self._vmax, size=(n, d))
             return self._x.copy()
         assert self._v is not None and self._p is not None and self._pf is not None
@@ -126,12 +209,24 @@ class PSO(GenerationalOptimizer):
         v = w * self._v + self.phi1 * r1 * (self._p - self._x) + self.phi2 * r2 * (b - self._x)
         v = np.clip(v, -self._vmax, self._vmax)
         x = self._x + v
-        clipped = np.clip(x, self.lower, self.upper)
-        v[clipped != x] = 0.0
+        if self.boundary == "clip":
+            clipped = np.clip(x, self.lower, self.upper)
+            v[clipped != x] = 0.0
+        elif self.boundary == "reflect":
+            clipped = self._bound(x)
+            v[clipped != x] *= -1.0
+        else:
+            clipped = x
         self._x, self._v = clipped, v
         self.inertia_history.append(w)
         self._inertia = max(self.w_min, w * np.exp(-self.delta_c))
         return clipped.copy()
+
+    def _bound_positions(self, x: np.ndarray) -> np.ndarray:
+        """Initial positions into the box: clipped as ever under ``"clip"``, else ``_bound``."""
+        if self.boundary == "clip":
+            return np.clip(x, self.lower, self.upper)
+        return self._bound(x)
 
     def _update(self, x: np.ndarray, losses: np.ndarray) -> None:
         if self._p is None:

@@ -1,4 +1,4 @@
-"""The registry of the zoo: ``make(name, ...)``, ``names()``, ``register(name, cls)``.
+"""The registry of the zoo: ``make(name, ...)``, ``names()``, ``register(cls)``.
 
 Built-in names: ``apf``, ``psapf``, ``cmaes``, ``de``, ``de-rand-1-bin``, ``pso``, ``random``;
 ``ng:<Name>`` for any nevergrad optimizer (see :mod:`optimizers.nevergrad_adapter`); third-party
@@ -6,9 +6,14 @@ optimizers are found through the entry-point group ``mocap_gym.optimizers`` (ent
 registry name, value = an :class:`~optimizers.base.Optimizer` subclass or a factory taking the
 same keywords), or registered at run time with :func:`register`.
 
+Options every built-in optimizer accepts besides its own (see :mod:`optimizers.base`):
+``boundary`` (``"clip"`` / ``"reflect"`` / ``"none"``), ``warm_start`` (a
+:class:`~optimizers.warm.WarmState`), and for the population-based ones ``init`` / ``spread0``.
+
 Hierarchical variants (H-X) are not separate names: pass ``hierarchy=blocks`` (and optionally
-``split=weights``) to :func:`make`, e.g. ``make("cmaes", dim=39, budget=500,
-hierarchy=[[0, 1, 2, 3, 4, 5], [6, 7, 8], ...])``; every name works both ways.
+``split=``, ``keep=``, ``step_estimate=``, ``patience=``, ``f0=``) to :func:`make`, e.g.
+``make("cmaes", dim=39, budget=500, hierarchy=[[0, 1, 2, 3, 4, 5], [6, 7, 8], ...])``; every
+name works both ways (:mod:`optimizers.hierarchical`).
 """
 
 from __future__ import annotations
@@ -19,7 +24,9 @@ from collections.abc import Callable, Sequence
 from importlib.metadata import entry_points
 from typing import Any
 
+from optimizers import hierarchical
 from optimizers.base import Optimizer, RngLike
+from optimizers.hierarchical import Hierarchical
 
 __all__ = ["ENTRY_POINT_GROUP", "make", "names", "options_of", "register"]
 
@@ -29,11 +36,20 @@ _REGISTRY: dict[str, Callable[..., Optimizer]] = {}
 _ENTRY_POINTS_LOADED = False
 
 
-def register(name: str, cls: Callable[..., Optimizer]) -> None:
-    """Register an optimizer class (or factory) under ``name``; a name clash is a ValueError.
+def register(name: str | type[Optimizer], cls: Callable[..., Optimizer] | None = None) -> None:
+    """Register an optimizer class (or factory); a name clash is a ValueError.
 
-    ``cls`` is called as ``cls(lower=..., upper=..., budget=..., rng=..., x0=..., **options)``.
+    ``register(cls)`` reads the name from ``cls.name``; ``register(name, cls)`` (a factory, or a
+    class under another name) names it explicitly. ``cls`` is called as ``cls(lower=...,
+    upper=..., budget=..., rng=..., x0=..., **options)``.
     """
+    if cls is None:
+        if not (isinstance(name, type) and issubclass(name, Optimizer)):
+            raise ValueError(
+                f"register(cls) needs an Optimizer subclass with a name, got {name!r}; "
+                "use register(name, factory) for factories"
+            )
+        cls, name = name, name.name
     if not isinstance(name, str) or not name or name.startswith("ng:") or ":" in name:
         raise ValueError(f"an optimizer name is a non-empty string without ':', got {name!r}")
     if not callable(cls):
@@ -61,32 +77,44 @@ def _load_entry_points() -> None:
 
 
 def names(*, nevergrad: bool = False) -> list[str]:
-    """Sorted registry names; ``nevergrad=True`` adds every ``ng:<Name>``."""
+    """Sorted registry names; ``nevergrad=True`` adds every ``ng:<Name>`` that builds with
+    default options (each tried once on a tiny problem, cached per process; see
+    :func:`optimizers.nevergrad_adapter.buildable_nevergrad_names`)."""
     _load_entry_points()
     out = sorted(_REGISTRY)
     if nevergrad:
-        from optimizers.nevergrad_adapter import nevergrad_names
+        from optimizers.nevergrad_adapter import buildable_nevergrad_names
 
-        out += [f"ng:{n}" for n in nevergrad_names()]
+        out += [f"ng:{n}" for n in buildable_nevergrad_names()]
     return out
 
 
 def options_of(name: str) -> list[str] | None:
-    """Accepted option names of ``name`` (``None``: any keyword is accepted)."""
+    """Accepted option names of ``name`` (``None``: any keyword is accepted).
+
+    For an :class:`~optimizers.base.Optimizer` subclass: the keywords of its ``__init__`` and of
+    its bases' (``boundary``, ``warm_start``, ...) as long as each passes ``**kwargs`` on.
+    """
     factory, extra = _resolve(name)
-    target = factory.__init__ if inspect.isclass(factory) else factory
     accepted = list(extra)
-    for p in inspect.signature(target).parameters.values():
-        if p.kind is inspect.Parameter.VAR_KEYWORD:
-            if not inspect.isclass(factory) or not issubclass(factory, Optimizer):
-                return None
-            continue
-        keyword = p.kind in (
-            inspect.Parameter.KEYWORD_ONLY,
-            inspect.Parameter.POSITIONAL_OR_KEYWORD,
-        )
-        if keyword and p.name not in (*_COMMON, "self", "optimizer"):
-            accepted.append(p.name)
+    is_opt = inspect.isclass(factory) and issubclass(factory, Optimizer)
+    targets = [k.__init__ for k in factory.__mro__ if "__init__" in vars(k)] if is_opt else []
+    for target in targets or [factory]:
+        more = False
+        for p in inspect.signature(target).parameters.values():
+            if p.kind is inspect.Parameter.VAR_KEYWORD:
+                if not is_opt:
+                    return None
+                more = True
+                continue
+            keyword = p.kind in (
+                inspect.Parameter.KEYWORD_ONLY,
+                inspect.Parameter.POSITIONAL_OR_KEYWORD,
+            )
+            if keyword and p.name not in (*_COMMON, "self", "optimizer"):
+                accepted.append(p.name)
+        if not more:
+            break
     return sorted(set(accepted))
 
 
@@ -139,8 +167,11 @@ def make(
     rng: RngLike = None,
     x0: Any = None,
     hierarchy: Sequence[Sequence[int]] | None = None,
-    split: Sequence[float] | None = None,
+    split: Sequence[float] | str | None = None,
     f0: float | None = None,
+    keep: str | None = None,
+    step_estimate: str | None = None,
+    patience: int | None = None,
     **options: Any,
 ) -> Optimizer:
     """Build an optimizer by name.
@@ -151,10 +182,16 @@ def make(
         budget: evaluations. rng: Generator, int seed or None. x0: start point (default centre).
         hierarchy: blocks of DOF indices: build the hierarchical H-X
             (:class:`~optimizers.hierarchical.Hierarchical`) with X = ``name`` in each block.
-        split: relative budget per block (only with ``hierarchy``; default even).
-        f0: the loss of ``x0`` if known (only with ``hierarchy``): a first step that would
-            worsen it is not kept either.
-        **options: the algorithm's options; unknown ones are a ValueError naming those accepted.
+        split: ``"even"`` (default), ``"dof"``, ``"adaptive"`` or relative budget weights per
+            block (only with ``hierarchy``).
+        f0: the loss of ``x0`` if known (only with ``hierarchy``): the keep rule's first
+            reference.
+        keep, step_estimate, patience: the hierarchy's keep rule, step estimate and the
+            patience of ``split="adaptive"`` (only with ``hierarchy``; see
+            :mod:`optimizers.hierarchical`).
+        **options: the algorithm's options (with ``hierarchy``: each step's); unknown ones are a
+            ValueError naming those accepted. ``warm_start=`` with ``hierarchy`` is the
+            wrapper's state (:meth:`Hierarchical.warm_state`).
     """
     factory, _ = _resolve(name)
     accepted = options_of(name)
@@ -166,24 +203,29 @@ def make(
                 f"{', '.join(accepted) or 'no options'}"
                 + ("" if hierarchy is not None else " (and hierarchy=, split=)")
             )
+    hier = {"keep": keep, "step_estimate": step_estimate, "patience": patience}
+    hier = {k: v for k, v in hier.items() if v is not None}
     if hierarchy is not None:
-        from optimizers.hierarchical import Hierarchical
-
+        inner_options = dict(options)
+        warm = inner_options.pop("warm_start", None)
         return Hierarchical(
             name,
             hierarchy,
             dim,
             split=split,
-            inner_options=options,
+            inner_options=inner_options,
             f0=f0,
             lower=lower,
             upper=upper,
             budget=budget,
             rng=rng,
             x0=x0,
+            warm_start=warm,
+            **hier,
         )
-    if split is not None or f0 is not None:
-        raise ValueError("split= and f0= only go with hierarchy=")
+    if split is not None or f0 is not None or hier:
+        given = [k for k, v in (("split", split), ("f0", f0), *hier.items()) if v is not None]
+        raise ValueError(f"{', '.join(given)}: these options only go with hierarchy=")
     common = {"lower": lower, "upper": upper, "budget": budget, "rng": rng, "x0": x0}
     if dim is not None:
         common["dim"] = dim
@@ -201,7 +243,24 @@ def _register_builtins() -> None:
     from optimizers.random_search import RandomSearch
 
     for cls in (APF, PSAPF, CMAES, DE, DERand1Bin, PSO, RandomSearch):
-        register(cls.name, cls)
+        register(cls)
+
+
+class _RegistryFactory:
+    """Picklable ``make(name, **options)`` for the inner optimizers of :class:`Hierarchical`."""
+
+    def __init__(self, name: str, options: dict[str, Any]) -> None:
+        self.name = name
+        self.options = dict(options)
+
+    def __call__(self, **kwargs: Any) -> Optimizer:
+        return make(self.name, **kwargs, **self.options)
+
+
+def _name_factory(name: str, options: dict[str, Any]) -> _RegistryFactory:
+    _resolve(name)  # an unknown name is a ValueError now, not at the first step
+    return _RegistryFactory(name, options)
 
 
 _register_builtins()
+hierarchical.set_name_factory(_name_factory)

@@ -184,7 +184,7 @@ def test_unknown_names_and_options():
         optimizers.make("cmaes", dim=3, budget=10, sigma=0.3)
     with pytest.raises(ValueError, match="accepts"):
         optimizers.make("pso", dim=3, budget=10, hierarchy=[[0], [1, 2]], inertia=3)
-    with pytest.raises(ValueError, match="accepts: batch_size, sigma0"):
+    with pytest.raises(ValueError, match="accepts: batch_size, boundary, sigma0, warm_start"):
         optimizers.make("ng:TwoPointsDE", dim=3, budget=10, popsize=4)
     with pytest.raises(ValueError, match="disjoint"):
         optimizers.make("cmaes", dim=3, budget=10, hierarchy=[[0, 1], [1, 2]])
@@ -202,7 +202,17 @@ def test_register_refuses_clash_and_accepts_new():
         optimizers.register(name, APF)
     opt = optimizers.make(name, dim=2, budget=20, rng=0)
     assert isinstance(opt, APF)
-    assert "ng:CMA" in optimizers.names(nevergrad=True)
+    with pytest.raises(ValueError, match="already registered"):
+        optimizers.register(APF)  # register(cls) reads cls.name
+    with pytest.raises(ValueError, match="Optimizer subclass"):
+        optimizers.register(lambda **kw: None)
+
+
+@pytest.mark.slow
+def test_nevergrad_names_are_those_that_build():
+    listed = optimizers.names(nevergrad=True)
+    assert "ng:CMA" in listed and "ng:NelderMead" in listed
+    assert "ng:Chaining" not in listed  # a family that needs arguments
 
 
 def test_generational_ask_cannot_span_generations():

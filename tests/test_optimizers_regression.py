@@ -89,7 +89,7 @@ def _sphere(x: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize(
-    "name, options, fbest, head", PINNED, ids=[f"{p[0]}-{i}" for i, p in enumerate(PINNED)]
+    ("name", "options", "fbest", "head"), PINNED, ids=[f"{p[0]}-{i}" for i, p in enumerate(PINNED)]
 )
 def test_default_options_reproduce_the_recorded_runs(name, options, fbest, head):
     opt = optimizers.make(name, dim=6, budget=120, rng=3, **options)
