@@ -12,18 +12,6 @@ from mocap_gym.datasets.sequence import Sequence
 from mocap_gym.envs.episodes import SequenceEpisodes, check_int, problem_args
 from mocap_gym.problem import FrameSolver, Protocol
 
-#: knob name → (attribute on the optimizer, low, high). Values are natural units.
-KNOBS: dict[str, dict[str, tuple[str, float, float]]] = {
-    # CMA-ES: the step size is multiplied by 2**a each generation, a in [-1, 1]
-    "cmaes": {"log2_sigma_factor": ("sigma", -1.0, 1.0)},
-    "apf": {"survival_rate": ("survival_rate", 0.05, 0.95)},
-    "psapf": {"survival_rate": ("survival_rate", 0.05, 0.95)},
-    "pso": {"inertia": ("inertia", 0.1, 2.0)},
-    "de": {"F": ("F", 0.05, 1.5), "CR": ("CR", 0.0, 1.0)},
-    "de-rand-1-bin": {"F": ("F", 0.05, 1.5), "CR": ("CR", 0.0, 1.0)},
-}
-SIGMA_RANGE = (1e-4, 2.0)  # box half-widths (1 = the search radius)
-
 FEATURES = (
     "budget_left",  # fraction of the frame's budget left
     "best_fitness",  # best fitness so far in the frame
@@ -38,24 +26,6 @@ FEATURES = (
 )
 
 
-def _inner(opt):
-    """The optimizer that holds the knobs: the running step's inner one for H-X."""
-    return getattr(opt, "inner", None) or opt
-
-
-def _spread(opt) -> float:
-    o = _inner(opt)
-    if hasattr(o, "sigma"):
-        return float(o.sigma)
-    for attr in ("particles", "population", "_x"):
-        pop = getattr(o, attr, None)
-        if pop is not None and not callable(pop):
-            pop = np.asarray(pop)
-            if pop.ndim == 2 and len(pop) > 1:
-                return float(np.mean(pop.std(axis=0) / o.halfwidth))
-    return 0.0
-
-
 class ControlEnv(SequenceEpisodes, gym.Env):
     """
     ## Description
@@ -67,13 +37,15 @@ class ControlEnv(SequenceEpisodes, gym.Env):
     differs from the score (mm of marker error, reported in ``info`` at each frame's end only).
 
     ## Action Space
-    ``Box(-1, 1, (k,), float64)``, one entry per knob, mapped linearly onto the knob's range
-    (−1 → low, +1 → high; values outside [−1, 1] are clipped, and ``info["clipped"]`` says so;
-    ``info["knobs"]`` gives the values applied, in natural units):
+    ``Box(-1, 1, (k,), float64)``, one entry per knob that the optimizer class declares
+    (``optimizers.<Class>.knobs``, each a :class:`optimizers.Knob` with a range and a scale),
+    mapped onto the knob's range on its scale (−1 → low, +1 → high, geometrically for a
+    ``"log"`` knob; values outside [−1, 1] are clipped, and ``info["clipped"]`` says so;
+    ``info["knobs"]`` gives the values applied, in natural units). The zoo's knobs:
 
-    | optimizer | knobs (natural range) |
+    | optimizer | knobs (natural range, scale) |
     |---|---|
-    | cmaes | log2_sigma_factor ∈ [-1, 1]: σ ← σ·2^a, σ kept in [1e-4, 2] search radii |
+    | cmaes | sigma ∈ [1e-4, 2] search radii, log (σ carried over between frames under ``carry``) |
     | apf, psapf | survival_rate ∈ [0.05, 0.95] (paper: 0.5) |
     | pso | inertia ∈ [0.1, 2.0] (the schedule's ω) |
     | de, de-rand-1-bin | F ∈ [0.05, 1.5], CR ∈ [0, 1] |
@@ -148,10 +120,6 @@ class ControlEnv(SequenceEpisodes, gym.Env):
             from threadpoolctl import threadpool_limits
 
             threadpool_limits(limits=int(blas_threads), user_api="blas")
-        if optimizer not in KNOBS:
-            raise ValueError(
-                f"optimizer must be one of {sorted(KNOBS)} (those with knobs), got {optimizer!r}"
-            )
         if episode not in ("frame", "sequence"):
             raise ValueError(f"episode must be 'frame' or 'sequence', got {episode!r}")
         if reward not in ("final", "shaped"):
@@ -177,17 +145,23 @@ class ControlEnv(SequenceEpisodes, gym.Env):
         )
         self._init_sequences(sequences, args)
         self._solvers: dict[int, FrameSolver] = {}
-        self.knobs = dict(KNOBS[optimizer])
-        low = [lo for _, lo, _ in self.knobs.values()]
-        high = [hi for _, _, hi in self.knobs.values()]
+        probe = self._solver(0).probe()  # validates the optimizer and its options now
+        specs = probe.knob_specs()
+        if not specs:
+            raise ValueError(
+                f"optimizer {optimizer!r} declares no knobs for a controller; choose one whose "
+                "class declares `knobs` (the zoo's: apf, psapf, cmaes, de, de-rand-1-bin, pso)"
+            )
+        self.knobs = dict(specs)
+        low = [k.low for k in self.knobs.values()]
+        high = [k.high for k in self.knobs.values()]
+        log = [k.scale == "log" for k in self.knobs.values()]
         if self.hierarchical:
-            low.append(0.0)
-            high.append(1.0)
+            low, high, log = [*low, 0.0], [*high, 1.0], [*log, False]
         self.knob_names = (*self.knobs, *(("share",) if self.hierarchical else ()))
-        self._low, self._high = np.array(low), np.array(high)
+        self._low, self._high, self._log = np.array(low), np.array(high), np.array(log)
         self.action_space = spaces.Box(-1.0, 1.0, (len(low),), dtype=np.float64)
         self.observation_space = spaces.Box(0.0, 1.0, (len(FEATURES),), np.float64)
-        self._solver(0)  # validate the optimizer and options now
         self._done = True
 
     def _solver(self, i: int) -> FrameSolver:
@@ -209,7 +183,7 @@ class ControlEnv(SequenceEpisodes, gym.Env):
     def _obs(self) -> np.ndarray:
         p = self.problem
         best = min(p.best_fitness, p.start_fitness)
-        steps = getattr(self.opt, "n_steps", 0)
+        steps = self.opt.n_steps if self.hierarchical else 0
         feats = np.array(
             [
                 p.remaining / p.budget,
@@ -219,7 +193,7 @@ class ControlEnv(SequenceEpisodes, gym.Env):
                 self._gen.std(),
                 self._improvement,
                 min(self._stagnation / 10.0, 1.0),
-                min(_spread(self.opt), 1.0),
+                min(self.opt.spread(), 1.0),
                 (self.opt.step / steps) if steps else 0.0,
                 p.start_fitness,
             ]
@@ -240,12 +214,24 @@ class ControlEnv(SequenceEpisodes, gym.Env):
         }
 
     def knob_values(self, action: np.ndarray) -> np.ndarray:
-        """Normalised actions in [-1, 1] (clipped) → knob values in natural units."""
+        """Normalised actions in [-1, 1] (clipped) → knob values in natural units (a log-scale
+        knob geometrically between its low and high)."""
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
-        return self._low + (a + 1.0) * 0.5 * (self._high - self._low)
+        u = (a + 1.0) * 0.5
+        lin = self._low + u * (self._high - self._low)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            geo = self._low * (self._high / self._low) ** u
+        return np.where(self._log, geo, lin)
 
-    def _apply(self, action: np.ndarray) -> bool:
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
+    def _apply(self, action) -> bool:
+        a = np.asarray(action) if not isinstance(action, dict | str | bytes) else None
+        if a is None or a.dtype.kind not in "iuf":
+            raise ValueError(
+                f"action must be a real array of shape {self.action_space.shape} "
+                f"({self.knob_names}), got {type(action).__name__}"
+                + ("" if a is None else f" of dtype {a.dtype}")
+            )
+        a = a.astype(np.float64).reshape(-1)
         if a.shape != self.action_space.shape:
             raise ValueError(
                 f"action must have shape {self.action_space.shape} ({self.knob_names}), got {a.shape}"
@@ -253,18 +239,11 @@ class ControlEnv(SequenceEpisodes, gym.Env):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {a}")
         clipped = bool(np.any(np.abs(a) > 1.0))
-        a = self.knob_values(a)
+        values = self.knob_values(a)
         if self.hierarchical and self.opt.inner is None and self.opt.step < self.opt.n_steps - 1:
-            self.opt.set_share(float(a[-1]))
-        # the inner optimizer of a hierarchical step exists only once the step has started
-        if self.hierarchical and self.opt.inner is None:
-            self.opt._prepare()
-        target = _inner(self.opt)
-        for value, (name, (attr, _, _)) in zip(a, self.knobs.items(), strict=False):
-            if name == "log2_sigma_factor":
-                target.sigma = float(np.clip(target.sigma * 2.0**value, *SIGMA_RANGE))
-            else:
-                setattr(target, attr, float(value))
+            self.opt.set_share(float(values[-1]))
+        for value, name in zip(values, self.knobs, strict=False):
+            self.opt.set_knob(name, float(value))  # H-X: the running step's optimizer
         return clipped
 
     def step(self, action):

@@ -205,6 +205,10 @@ class FrameSolver:
             **self.options,
         )
 
+    def probe(self):
+        """A throwaway optimizer as the frames get it (to read its knobs, say)."""
+        return self._make(np.random.default_rng(0), None, None)
+
     def _carries(self) -> bool:
         c = self.protocol.carry
         return c == "all" or (c == "apf" and self.spec.family == "apf")
