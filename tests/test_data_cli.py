@@ -14,7 +14,7 @@ import pytest
 from mocap_gym.body.mesh import load_body
 from mocap_gym.cameras import default_rig
 from mocap_gym.datasets.cli import load_poses, main, parse_frames
-from mocap_gym.datasets.format import save_sequence
+from mocap_gym.datasets.formats.disk import save_sequence
 from mocap_gym.datasets.sequence import ArraySequence
 
 W, H = 80, 60
@@ -51,7 +51,7 @@ def test_show_png_without_poses(tiny, tmp_path):
     assert main(["show", str(path), "--frames", "1", "--out", str(out), "--quiet"]) == 0
     img = cv2.imread(str(out))
     assert img is not None and img.shape[1] == 2 * W  # 4 cameras: a 2 x 2 grid
-    from mocap_gym.datasets.format import load_sequence
+    from mocap_gym.datasets.formats.disk import load_sequence
 
     area = load_sequence(path).masks(1).sum()
     green = (img == (39, 130, 39)).all(-1).sum()  # 0.65 * the "both" colour over black

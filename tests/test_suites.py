@@ -151,7 +151,7 @@ def test_generated_on_first_use_then_read_from_the_cache(cache, monkeypatch):
     def no_regeneration(*a, **k):
         raise AssertionError("the cached sequence was regenerated")
 
-    monkeypatch.setattr("mocap_gym.datasets.recording.record", no_regeneration)
+    monkeypatch.setattr("mocap_gym.datasets.synthetic.recording.record", no_regeneration)
     again = get_sequence(seq.name, cache_dir=root)
     assert again.path == seq.path
     # nothing left behind: no temporary or partial folders
@@ -162,7 +162,7 @@ def test_generated_on_first_use_then_read_from_the_cache(cache, monkeypatch):
 def test_cache_dir_from_the_environment(cache, monkeypatch):
     root, seq = cache
     monkeypatch.setenv("MOCAP_GYM_CACHE", str(root))
-    monkeypatch.setattr("mocap_gym.datasets.recording.record", None)  # must not be needed
+    monkeypatch.setattr("mocap_gym.datasets.synthetic.recording.record", None)  # must not be needed
     assert get_sequence(seq.name).path == seq.path
     assert suites.cache_root() == root
 
@@ -194,7 +194,7 @@ def test_cli_custom_sequence(tmp_path):
     _gl_or_skip()
     from mocap_gym.cameras.default import default_rig
     from mocap_gym.datasets.cli import main
-    from mocap_gym.datasets.format import load_sequence
+    from mocap_gym.datasets.formats.disk import load_sequence
     from mocap_gym.datasets.motion import procedural_motion, write_bvh
 
     body = load_body("S1")
@@ -235,7 +235,7 @@ def test_concurrent_generation_is_safe(tmp_path):
     paths = {p.communicate(timeout=300)[0].strip() for p in procs}
     assert all(p.returncode == 0 for p in procs)
     assert len(paths) == 1
-    from mocap_gym.datasets.format import load_sequence
+    from mocap_gym.datasets.formats.disk import load_sequence
 
     assert len(load_sequence(paths.pop())) == 10
     assert len([p for p in (tmp_path / "builtin-small").iterdir() if p.is_dir()]) == 1

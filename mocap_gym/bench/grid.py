@@ -53,10 +53,9 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import hashlib
-import importlib
 import json
 import os
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -113,138 +112,18 @@ def _canonical_json(obj: Any) -> str:
 
 
 # --------------------------------------------------------------------------------------------
-# Sequences: suites, a registry for custom ones, "module:function"
+# Sequences: resolved by mocap_gym.datasets.resolver (one resolver for the package); the names
+# stay importable from here. ``load_sequence`` is the old name of ``load_source``.
 # --------------------------------------------------------------------------------------------
-_SEQUENCES: dict[str, Callable[[], Any] | str] = {}
+from mocap_gym.datasets import resolver as _resolver  # noqa: E402
 
-
-def register_sequence(name: str, factory: Callable[[], Any] | str) -> None:
-    """Make ``name`` usable in a grid's ``sequences``: ``factory()`` returns a Sequence.
-
-    ``factory`` is a callable or a ``"module:function"`` string. Module-level functions also
-    work in the worker processes of the ``process`` and ``dask`` executors (they are looked up
-    there by ``module:qualname``); other callables work with the ``serial`` executor only.
-    A name clash with a different factory is a ValueError.
-    """
-    if not isinstance(name, str) or not name or "/" in name or ":" in name:
-        raise ValueError(f"a sequence name is a non-empty string without '/' or ':', got {name!r}")
-    if not (callable(factory) or (isinstance(factory, str) and ":" in factory)):
-        raise ValueError(f"factory must be a callable or 'module:function', got {factory!r}")
-    old = _SEQUENCES.get(name)
-    if old is not None and old is not factory and old != factory:
-        raise ValueError(
-            f"sequence name {name!r} is already registered to {old!r}; "
-            "unregister_sequence() it first or choose another name"
-        )
-    _SEQUENCES[name] = factory
-
-
-def unregister_sequence(name: str) -> None:
-    """Remove a name added by :func:`register_sequence` (no error if absent)."""
-    _SEQUENCES.pop(name, None)
-
-
-def registered_sequences() -> list[str]:
-    return sorted(_SEQUENCES)
-
-
-def _suites():
-    """The suites module, or None while it is not available."""
-    try:
-        return importlib.import_module("mocap_gym.datasets.suites")
-    except ImportError:
-        return None
-
-
-def _suite_index() -> dict[str, list[str]]:
-    suites = _suites()
-    if suites is None:
-        return {}
-    out = {}
-    for suite in suites.suite_names():  # sequence_names() gives full names "suite/sequence"
-        out[suite] = [n.partition("/")[2] if "/" in n else n for n in suites.sequence_names(suite)]
-    return out
-
-
-def _import_object(spec: str) -> Any:
-    module, _, qual = spec.partition(":")
-    if not module or not qual:
-        raise ValueError(f"expected 'package.module:function', got {spec!r}")
-    obj: Any = importlib.import_module(module)
-    for part in qual.split("."):
-        obj = getattr(obj, part)
-    return obj
-
-
-def _portable(factory: Callable[[], Any] | str, name: str) -> str:
-    """How a worker process finds a registered factory: 'py:module:qualname' or 'reg:name'."""
-    if isinstance(factory, str):
-        return f"py:{factory}"
-    module = getattr(factory, "__module__", None)
-    qual = getattr(factory, "__qualname__", "")
-    if module and module != "__main__" and "<" not in qual:
-        return f"py:{module}:{qual}"
-    return f"reg:{name}"
-
-
-def _expand_sequence(
-    entry: str, index: dict[str, list[str]]
-) -> tuple[list[tuple[str, str, str]], str | None]:
-    """``entry`` → ([(ref, short name, source)], problem or None)."""
-    if not isinstance(entry, str) or not entry:
-        return [], f"a sequence entry is a non-empty string, got {entry!r}"
-    if entry in _SEQUENCES:
-        return [(entry, entry, _portable(_SEQUENCES[entry], entry))], None
-    if ":" in entry:
-        try:
-            obj = _import_object(entry)
-        except (ImportError, AttributeError, ValueError) as e:
-            return [], f"sequence {entry!r}: cannot import it ({type(e).__name__}: {e})"
-        if not callable(obj):
-            return [], f"sequence {entry!r} is not a callable returning a Sequence"
-        short = entry.rpartition(":")[2].rpartition(".")[2]
-        return [(entry, short, f"py:{entry}")], None
-    if entry in index:
-        return [(f"{entry}/{s}", s, f"suite:{entry}/{s}") for s in index[entry]], None
-    suite, sep, seq = entry.partition("/")
-    if sep and suite in index:
-        if seq in index[suite]:
-            return [(entry, seq, f"suite:{entry}")], None
-        close = difflib.get_close_matches(seq, index[suite], n=5, cutoff=0.5)
-        return [], (
-            f"sequence {seq!r} is not in suite {suite!r}; close matches: "
-            f"{', '.join(close) or 'none'} (suite holds {', '.join(index[suite])})"
-        )
-    known = [*index, *(f"{s}/{q}" for s, qs in index.items() for q in qs), *_SEQUENCES]
-    close = difflib.get_close_matches(entry, known, n=5, cutoff=0.5)
-    hint = "" if index else " (the suites module mocap_gym.datasets.suites is not available)"
-    return [], (
-        f"unknown sequence {entry!r}; close matches: {', '.join(close) or 'none'}. Use a suite "
-        f"({', '.join(index) or 'none known'}), 'suite/sequence', a name given to "
-        f"register_sequence(), or 'package.module:function'{hint}"
-    )
-
-
-def load_sequence(source: str):
-    """Load the Sequence a :class:`RunSpec` points to (``RunSpec.source``)."""
-    kind, _, rest = source.partition(":")
-    if kind == "suite":
-        suites = _suites()
-        if suites is None:
-            raise ImportError("mocap_gym.datasets.suites is not available in this process")
-        return suites.get_sequence(rest)
-    if kind == "py":
-        return _import_object(rest)()
-    if kind == "reg":
-        if rest not in _SEQUENCES:
-            raise ValueError(
-                f"sequence {rest!r} was registered with a factory that is not importable "
-                "(a lambda, a local or a __main__ function) and this worker process does not "
-                "know it: use the serial executor, or register a module-level function"
-            )
-        factory = _SEQUENCES[rest]
-        return _import_object(factory)() if isinstance(factory, str) else factory()
-    raise ValueError(f"bad sequence source {source!r}")
+register_sequence = _resolver.register_sequence
+unregister_sequence = _resolver.unregister_sequence
+registered_sequences = _resolver.registered_sequences
+load_source = _resolver.load_source
+load_sequence = load_source
+_expand_sequence = _resolver.expand_sequence
+_suite_index = _resolver.suite_index
 
 
 # --------------------------------------------------------------------------------------------

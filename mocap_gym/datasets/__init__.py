@@ -3,12 +3,16 @@
 * :mod:`~mocap_gym.datasets.sequence`: the :class:`Sequence` interface (rig, masks, ground truth);
 * :mod:`~mocap_gym.datasets.motion`: BVH / ASF-AMC readers, retargeting onto our skeleton,
   resampling, procedural walking, gesturing and boxing;
-* :mod:`~mocap_gym.datasets.scene`, :mod:`~mocap_gym.datasets.recording`,
-  :mod:`~mocap_gym.datasets.background`: synthetic multi-view recordings and the per-pixel
-  colour background model that turns them into foreground masks;
-* :mod:`~mocap_gym.datasets.suites`: the ``builtin`` and ``cmu`` suites (S1–S3 × walking,
+* :mod:`~mocap_gym.datasets.synthetic`: synthetic multi-view recordings (scene, recording) and
+  the per-pixel colour background model that turns them into foreground masks;
+* :mod:`~mocap_gym.datasets.formats`: the on-disk format (``docs/format.md``), the HumanEva-I
+  loader and its C3D reader, video and image-folder frames;
+* :mod:`~mocap_gym.datasets.suites`: the built-in and ``cmu`` suites (S1–S3 × walking,
   gesturing, boxing; small and full), generated on demand and cached;
-* :mod:`~mocap_gym.datasets.format`: the on-disk format (``docs/format.md``);
-* :mod:`~mocap_gym.datasets.humaneva`, :mod:`~mocap_gym.datasets.c3d`: the HumanEva-I loader;
+* :mod:`~mocap_gym.datasets.resolver`: one resolver from a name (suite, ``suite/sequence``,
+  registered name, ``module:function``) to a Sequence, used by the bench and the CLIs;
 * :mod:`~mocap_gym.datasets.cli`: ``python -m mocap_gym.data generate | info | show``.
+
+The modules' earlier flat paths (``mocap_gym.datasets.format``, ``.recording``, ``.scene``,
+``.background``, ``.humaneva``, ``.c3d``, ``.video``) still import: each is the moved module.
 """

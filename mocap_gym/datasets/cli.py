@@ -128,7 +128,7 @@ def compose_grid(tiles: list[np.ndarray], names: list[str], label: str) -> np.nd
 
 # ----------------------------------------------------------------------------------- commands
 def cmd_info(args: argparse.Namespace) -> int:
-    from mocap_gym.datasets.format import info
+    from mocap_gym.datasets.formats.disk import info
 
     summary = info(args.path)
     if args.json:
@@ -149,7 +149,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 def cmd_show(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from mocap_gym.datasets.format import load_sequence
+    from mocap_gym.datasets.formats.disk import load_sequence
 
     seq = load_sequence(args.path)
     frames = parse_frames(args.frames, len(seq))

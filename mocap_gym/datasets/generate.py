@@ -143,7 +143,7 @@ def _custom(args: argparse.Namespace) -> int:
     from mocap_gym.cameras import CameraRig
     from mocap_gym.cameras.default import default_rig
     from mocap_gym.datasets.motion import load_motion
-    from mocap_gym.datasets.recording import record
+    from mocap_gym.datasets.synthetic.recording import record
 
     if args.out is None:
         raise ValueError("--motion needs --out (the sequence folder to write)")

@@ -300,9 +300,9 @@ def sequence_motion(
 
 # ----------------------------------------------------------------------------------- cache
 def _recording_params(variant: Variant) -> dict:
-    from mocap_gym.datasets.background import BackgroundModel
-    from mocap_gym.datasets.format import VERSION
-    from mocap_gym.datasets.recording import RECORDING_VERSION, SensorModel
+    from mocap_gym.datasets.formats.disk import VERSION
+    from mocap_gym.datasets.synthetic.background import BackgroundModel
+    from mocap_gym.datasets.synthetic.recording import RECORDING_VERSION, SensorModel
 
     bg = BackgroundModel()
     return {
@@ -318,7 +318,7 @@ def _recording_params(variant: Variant) -> dict:
 
 @functools.cache
 def _scene_fingerprint() -> str:
-    from mocap_gym.datasets.scene import make_scene
+    from mocap_gym.datasets.synthetic.scene import make_scene
 
     return make_scene(0).fingerprint()
 
@@ -388,7 +388,7 @@ def get_sequence(
     Raises ValueError for an unknown name (with close matches) and FileNotFoundError for a
     missing motion file.
     """
-    from mocap_gym.datasets.format import load_sequence
+    from mocap_gym.datasets.formats.disk import load_sequence
 
     final, poses, desc = _cached_path(name, cache_dir, motions_dir)
     if (final / "meta.json").is_file():
@@ -415,8 +415,8 @@ def get_sequence(
 
 def _record(name, poses, desc, out: Path, *, progress: bool, renderer: Any) -> None:
     from mocap_gym.cameras.default import default_rig
-    from mocap_gym.datasets.recording import record
-    from mocap_gym.datasets.scene import make_scene
+    from mocap_gym.datasets.synthetic.recording import record
+    from mocap_gym.datasets.synthetic.scene import make_scene
 
     _, subject, action, variant = split_name(name)
     rig = default_rig(variant.width, variant.height)
@@ -454,7 +454,7 @@ def generate_suite(
     differ in a few values, as between any two generations: see the module docstring).
     """
     from mocap_gym.cameras.default import default_rig
-    from mocap_gym.datasets.scene import SceneRenderer, make_scene
+    from mocap_gym.datasets.synthetic.scene import SceneRenderer, make_scene
 
     if int(workers) < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
