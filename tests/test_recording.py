@@ -16,7 +16,12 @@ from mocap_gym.body.mesh import load_body
 from mocap_gym.cameras.default import default_rig
 from mocap_gym.datasets.formats.disk import load_sequence
 from mocap_gym.datasets.motion import procedural_motion
-from mocap_gym.datasets.synthetic.recording import SensorModel, load_ideal_masks, mask_quality, record
+from mocap_gym.datasets.synthetic.recording import (
+    SensorModel,
+    load_ideal_masks,
+    mask_quality,
+    record,
+)
 from mocap_gym.datasets.synthetic.scene import Box, SceneRenderer, make_scene
 
 W, H = 320, 240
