@@ -35,6 +35,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mocap_gym._values import real_array
+
 __all__ = ["R_TOL", "Camera", "look_at"]
 
 #: Tolerance on ``max |R R^T - I|`` and ``|det R - 1|`` accepted for a rotation matrix.
@@ -46,17 +48,9 @@ FloatArray = NDArray[np.floating[Any]]
 def _as_array(
     value: ArrayLike, field: str, shape: tuple[int, ...], owner: str
 ) -> NDArray[np.float64]:
-    """Convert ``value`` to a read-only float64 array of ``shape``; ValueError otherwise."""
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(
-            f"{owner}: field {field!r} must be numeric with shape {shape}, got {value!r}"
-        ) from exc
-    if arr.shape != shape:
-        raise ValueError(f"{owner}: field {field!r} must have shape {shape}, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{owner}: field {field!r} must be finite, got {arr.tolist()}")
+    """Convert ``value`` to a read-only float64 array of ``shape``; ValueError otherwise
+    (booleans, strings, complex numbers and non-finite values are refused)."""
+    arr = real_array(value, f"{owner}: field {field!r}", shape)
     arr.setflags(write=False)
     return arr
 
@@ -384,9 +378,7 @@ class Camera:
         if dist is None:
             d = np.zeros(5)
         else:
-            d = np.asarray(dist, dtype=np.float64).ravel()
-            if not np.all(np.isfinite(d)):
-                raise ValueError(f"{owner}: dist must be finite, got {d.tolist()}")
+            d = real_array(dist, f"{owner}: dist").ravel()
             if d.size == 4:
                 d = np.append(d, 0.0)
             elif d.size in (8, 12, 14):
@@ -402,7 +394,7 @@ class Camera:
                     f"{owner}: dist must have 4, 5 (or 8/12/14 with zero extra terms) "
                     f"coefficients, got {d.size}"
                 )
-        R_in = np.asarray(R, dtype=np.float64)
+        R_in = real_array(R, f"{owner}: R")
         if R_in.shape == (3, 3):
             R_mat = R_in
         elif R_in.size == 3 and R_in.ndim <= 2:
@@ -414,7 +406,7 @@ class Camera:
             )
         return cls(
             name=name, width=width, height=height, fc=(K_[0, 0], K_[1, 1]), cc=(K_[0, 2], K_[1, 2]),
-            alpha_c=K_[0, 1] / K_[0, 0], kc=d, R=R_mat, T=np.asarray(t, dtype=np.float64).ravel(),
+            alpha_c=K_[0, 1] / K_[0, 0], kc=d, R=R_mat, T=real_array(t, f"{owner}: t").ravel(),
         )  # fmt: skip
 
     def to_opencv(

@@ -33,7 +33,9 @@ A rig file is UTF-8 JSON::
 
 * ``format`` must be exactly ``"mocap_gym.rig"``, ``version`` ``1``, ``units`` ``"mm"``.
 * World frame: millimetres, Z up. Camera frame: x right, y down, z forward (optical axis).
-* Every camera field is required; unknown keys are an error (they usually mean a typo).
+* Every camera field is required; unknown keys are an error (they usually mean a typo), and so
+  is a key repeated within one object. Numeric fields hold JSON numbers: booleans, strings,
+  ``null`` and the non-standard ``NaN``/``Infinity`` tokens are refused.
   ``R`` must be orthonormal with determinant +1 (tolerance 1e-4).
 * The model is Bouguet's ``project_points2`` (identical to HumanEva's ``.cal`` files and to
   OpenCV's 5-coefficient model plus skew).
@@ -57,12 +59,40 @@ from numpy.typing import ArrayLike, NDArray
 
 from mocap_gym.cameras.camera import Camera, FloatArray, distort_project, stack_cameras
 
-__all__ = ["CAMERA_FIELDS", "RIG_FORMAT", "RIG_VERSION", "CameraRig"]
+__all__ = ["CAMERA_FIELDS", "RIG_FORMAT", "RIG_VERSION", "CameraRig", "read_json_strict"]
 
 RIG_FORMAT = "mocap_gym.rig"
 RIG_VERSION = 1
 #: Required keys of one camera record in a rig file, in the order they are written.
 CAMERA_FIELDS = ("name", "width", "height", "fc", "cc", "alpha_c", "kc", "R", "T")
+
+
+def read_json_strict(path: str | os.PathLike[str]) -> Any:
+    """Parse a UTF-8 JSON file, refusing what :func:`json.loads` lets through silently.
+
+    A key repeated in one object (the last one would silently win) raises ``ValueError`` naming
+    the file, as do bytes that are not UTF-8 and malformed JSON. The non-standard tokens ``NaN``
+    and ``Infinity`` are parsed (as Python's ``json`` does) so that the field check that follows
+    can name the field holding them.
+    """
+    p = Path(path)
+
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k, v in items:
+            if k in out:
+                raise ValueError(f"{p}: key {k!r} appears twice in one JSON object")
+            out[k] = v
+        return out
+
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{p}: not UTF-8 text ({exc})") from exc
+    try:
+        return json.loads(text, object_pairs_hook=pairs)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{p}: not valid JSON ({exc})") from exc
 
 
 @dataclass(frozen=True)
@@ -349,7 +379,7 @@ class CameraRig:
                 raise ValueError(
                     f"{source}: missing top-level field {key!r} (expected {expected!r})"
                 )
-            if data[key] != expected or isinstance(data[key], bool):
+            if data[key] != expected or type(data[key]) is not type(expected):
                 raise ValueError(f"{source}: field {key!r} must be {expected!r}, got {data[key]!r}")
         extra = set(data) - {"format", "version", "units", "cameras"}
         if extra:
@@ -394,11 +424,7 @@ class CameraRig:
     def load(cls, path: str | os.PathLike[str]) -> CameraRig:
         """Read a rig file (see FORMAT); ValueError naming the file, camera and field if malformed."""
         p = Path(path)
-        try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{p}: not valid JSON ({exc})") from exc
-        return cls.from_dict(data, source=str(p))
+        return cls.from_dict(read_json_strict(p), source=str(p))
 
     @classmethod
     def from_cameras(cls, cameras: Sequence[Camera]) -> CameraRig:
