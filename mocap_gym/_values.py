@@ -61,7 +61,9 @@ def real_array(
     """
     if isinstance(value, np.ndarray):
         if value.dtype.kind not in _REAL_KINDS:
-            raise ValueError(f"{what} must be numeric (real numbers), got an array of dtype {value.dtype}")
+            raise ValueError(
+                f"{what} must be numeric (real numbers), got an array of dtype {value.dtype}"
+            )
         arr = value.astype(np.float64)
     else:
         bad = _bad_leaf(value)
@@ -79,7 +81,9 @@ def real_array(
             ) from exc
     if shape is not None:
         want = tuple(shape)
-        if arr.ndim != len(want) or any(w is not None and w != s for w, s in zip(want, arr.shape)):
+        if arr.ndim != len(want) or any(
+            w is not None and w != s for w, s in zip(want, arr.shape, strict=True)
+        ):
             shown = tuple("N" if w is None else w for w in want)
             raise ValueError(f"{what} must have shape {shown}, got shape {arr.shape}")
     if finite:

@@ -6,6 +6,8 @@
 * :class:`CameraRig` (``rig.py``): V cameras, projection of (N, P, 3) points into
   (N, V, P, 2) pixels in one matrix product; the JSON rig file format (see ``rig.py``, FORMAT).
 * :func:`load_humaneva_cal` (``humaneva.py``): HumanEva ``.cal`` files.
+* :func:`load_pose2sim_calib`, :func:`load_easymocap` and their writers (``mocap_formats.py``):
+  Pose2Sim ``Calib.toml`` and EasyMocap ``intri.yml``/``extri.yml`` (metres) as rigs in mm.
 * :func:`default_rig` (``default.py``): the shipped HumanEva-like 4-camera rig, BW1..BW4.
 
 Pixel convention (as OpenCV and Bouguet): 0-based, pixel centres at integer coordinates;
@@ -16,6 +18,12 @@ from typing import TYPE_CHECKING, Any
 
 from mocap_gym.cameras.camera import Camera, look_at
 from mocap_gym.cameras.humaneva import load_humaneva_cal, save_humaneva_cal
+from mocap_gym.cameras.mocap_formats import (
+    load_easymocap,
+    load_pose2sim_calib,
+    save_easymocap,
+    save_pose2sim_calib,
+)
 from mocap_gym.cameras.rig import CameraRig
 
 from_opencv = Camera.from_opencv
@@ -38,8 +46,12 @@ __all__ = [
     "CameraRig",
     "default_rig",
     "from_opencv",
+    "load_easymocap",
     "load_humaneva_cal",
+    "load_pose2sim_calib",
     "look_at",
     "make_default_rig",
+    "save_easymocap",
     "save_humaneva_cal",
+    "save_pose2sim_calib",
 ]
