@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mocap_gym._values import real_number
 from mocap_gym.datasets.motion.clip import CMU_TO_WORLD, SourceClip, axis_rotation
 
 #: CMU ASF bone names → the names of the CMU "cgspeed" BVH conversion.
@@ -97,13 +98,51 @@ def _err(path: str, line: int, msg: str) -> ValueError:
     return ValueError(f"{path}:{line}: {msg}")
 
 
-def _nums(path: str, line: int, toks: list[str], n: int, what: str) -> np.ndarray:
-    if len(toks) < n:
-        raise _err(path, line, f"{what}: expected {n} numbers, got {len(toks)}")
+def _nums(path: str, line: int, toks: list[str], n: int, what: str, extra: int = 0) -> np.ndarray:
+    """``n`` finite numbers from ``toks`` (which may hold up to ``extra`` tokens more)."""
+    if not n <= len(toks) <= n + extra:
+        want = f"{n}" if not extra else f"{n} (+ up to {extra} more tokens)"
+        raise _err(path, line, f"{what}: expected {want} numbers, got {len(toks)}: {toks}")
     try:
-        return np.array([float(x) for x in toks[:n]])
+        values = np.array([float(x) for x in toks[:n]])
     except ValueError:
         raise _err(path, line, f"{what}: non-numeric value in {' '.join(toks)!r}") from None
+    if not np.all(np.isfinite(values)):
+        raise _err(path, line, f"{what}: expected finite numbers, got {' '.join(toks[:n])!r}")
+    return values
+
+
+def _word(path: str, line: int, toks: list[str], what: str) -> str:
+    """The single value of a ``key value`` line."""
+    if len(toks) != 2:
+        raise _err(path, line, f"{what}: expected one value, got {len(toks) - 1}: {toks[1:]}")
+    return toks[1]
+
+
+def _axis_order(path: str, line: int, order: str, what: str) -> str:
+    """An Euler axis order: a permutation of ``XYZ``."""
+    if sorted(order.upper()) != ["X", "Y", "Z"]:
+        raise _err(path, line, f"{what}: axis order must be a permutation of XYZ, got {order!r}")
+    return order.upper()
+
+
+def _unique_tokens(
+    path: str, line: int, toks: list[str], allowed: tuple[str, ...], what: str
+) -> tuple[str, ...]:
+    """``toks`` when each is one of ``allowed`` and none repeats."""
+    bad = [t for t in toks if t not in allowed]
+    if bad:
+        raise _err(path, line, f"{what}: unknown {bad}; expected some of {list(allowed)}")
+    repeated = sorted({t for t in toks if toks.count(t) > 1})
+    if repeated:
+        raise _err(path, line, f"{what}: {repeated} listed more than once")
+    return tuple(toks)
+
+
+_ROOT_ORDER = ("TX", "TY", "TZ", "RX", "RY", "RZ")
+_DOFS = ("rx", "ry", "rz", "tx", "ty", "tz", "l")
+#: The ``:bonedata`` fields this reader uses (others, e.g. ``id`` and ``limits``, are skipped).
+_BONE_FIELDS = ("name", "direction", "length", "axis", "dof")
 
 
 def _euler(order: str, angles_rad: np.ndarray) -> np.ndarray:
@@ -112,6 +151,39 @@ def _euler(order: str, angles_rad: np.ndarray) -> np.ndarray:
     for ax, a in zip(order.lower(), angles_rad, strict=True):
         r = axis_rotation(ax, a) @ r
     return r
+
+
+def _bone_field(path: str, ln: int, toks: list[str], key: str, cur: dict, degrees: bool) -> None:
+    """Store one ``key value...`` line of a ``:bonedata`` entry into ``cur``."""
+    if key in _BONE_FIELDS:
+        if key in cur["seen"]:
+            raise _err(path, ln, f"bone field {key!r} given twice")
+        cur["seen"].add(key)
+    if key == "name":
+        name = _word(path, ln, toks, "name")
+        if name == "root":
+            raise _err(path, ln, "a bone must not be named 'root' (the root is implicit)")
+        cur["name"] = name
+    elif key == "direction":
+        d = _nums(path, ln, toks[1:], 3, "direction")
+        n = np.linalg.norm(d)
+        if not n > 0:
+            raise _err(path, ln, f"direction must be a non-zero vector, got {d.tolist()}")
+        cur["direction"] = d / n
+    elif key == "length":
+        length = float(_nums(path, ln, toks[1:], 1, "length")[0])
+        if length < 0:
+            raise _err(path, ln, f"length must be >= 0, got {length}")
+        cur["length"] = length
+    elif key == "axis":
+        a = _nums(path, ln, toks[1:], 3, "axis", extra=1)
+        order = _axis_order(path, ln, toks[4], "axis") if len(toks) > 4 else "XYZ"
+        cur["axis"] = _euler(order, np.deg2rad(a) if degrees else a)
+    elif key == "dof":
+        if len(toks) < 2:
+            raise _err(path, ln, "dof: expected degrees of freedom, got none")
+        lower = [t.lower() for t in toks[1:]]
+        cur["dof"] = _unique_tokens(path, ln, lower, _DOFS, "dof")
 
 
 def parse_asf(text: str, path: str = "<string>") -> AsfSkeleton:
@@ -136,52 +208,56 @@ def parse_asf(text: str, path: str = "<string>") -> AsfSkeleton:
         if section == "units":
             if key == "length":
                 length_unit = float(_nums(path, ln, toks[1:], 1, "length")[0])
-                if length_unit <= 0:
+                if not length_unit > 0:
                     raise _err(path, ln, f"length unit must be positive, got {length_unit}")
             elif key == "angle":
-                if toks[1].lower() not in ("deg", "rad"):
+                unit = _word(path, ln, toks, "angle").lower()
+                if unit not in ("deg", "rad"):
                     raise _err(path, ln, f"angle unit must be deg or rad, got {toks[1]!r}")
-                degrees = toks[1].lower() == "deg"
+                degrees = unit == "deg"
         elif section == "root":
             if key == "order":
-                root_order = tuple(t.upper() for t in toks[1:])
+                if len(toks) < 2:
+                    raise _err(path, ln, "root order: expected channel names, got none")
+                upper = [t.upper() for t in toks[1:]]
+                root_order = _unique_tokens(path, ln, upper, _ROOT_ORDER, "root order")
             elif key == "axis":
-                root_axis_order = toks[1].upper()
+                root_axis_order = _axis_order(
+                    path, ln, _word(path, ln, toks, "root axis"), "root axis"
+                )
             elif key == "position":
                 root_pos = _nums(path, ln, toks[1:], 3, "root position")
             elif key == "orientation":
                 root_ori = _nums(path, ln, toks[1:], 3, "root orientation")
         elif section == "bonedata":
             if key == "begin":
-                cur = {"line": ln, "dof": (), "axis": np.eye(3)}
+                if cur is not None:
+                    raise _err(
+                        path,
+                        ln,
+                        f"'begin' inside the bone opened on line {cur['line']} (missing 'end')",
+                    )
+                cur = {"line": ln, "dof": (), "axis": np.eye(3), "seen": set()}
             elif key == "end":
                 if cur is None or "name" not in cur:
                     raise _err(path, ln, "bone 'end' without 'begin' and 'name'")
                 for need in ("direction", "length"):
                     if need not in cur:
                         raise _err(path, cur["line"], f"bone {cur['name']!r} has no {need}")
+                if any(b["name"] == cur["name"] for b in bones):
+                    raise _err(path, cur["line"], f"bone {cur['name']!r} is defined twice")
                 bones.append(cur)
                 cur = None
             elif cur is None:
-                continue
-            elif key == "name":
-                cur["name"] = toks[1]
-            elif key == "direction":
-                d = _nums(path, ln, toks[1:], 3, "direction")
-                n = np.linalg.norm(d)
-                cur["direction"] = d / n if n > 0 else d
-            elif key == "length":
-                cur["length"] = float(_nums(path, ln, toks[1:], 1, "length")[0])
-            elif key == "axis":
-                a = _nums(path, ln, toks[1:], 3, "axis")
-                order = toks[4].upper() if len(toks) > 4 else "XYZ"
-                cur["axis"] = _euler(order, np.deg2rad(a) if degrees else a)
-            elif key == "dof":
-                cur["dof"] = tuple(t.lower() for t in toks[1:])
+                raise _err(path, ln, f"{toks[0]!r} outside a bone's begin ... end")
+            else:
+                _bone_field(path, ln, toks, key, cur, degrees)
         elif section == "hierarchy":
             if key in ("begin", "end"):
                 continue
             hierarchy.append((ln, toks))
+    if cur is not None:
+        raise _err(path, cur["line"], "bone without 'end' (truncated ASF?)")
     if not bones and not hierarchy:
         raise ValueError(f"{path}: no :bonedata / :hierarchy (not an ASF file?)")
     ang = np.deg2rad(root_ori) if degrees else root_ori
@@ -189,11 +265,13 @@ def parse_asf(text: str, path: str = "<string>") -> AsfSkeleton:
     by_name = {b["name"]: b for b in bones}
     parent_of: dict[str, str] = {}
     for ln, toks in hierarchy:
+        if toks[0] != "root" and toks[0] not in by_name:
+            raise _err(path, ln, f"hierarchy names unknown bone {toks[0]!r}")
         for child in toks[1:]:
             if child not in by_name:
                 raise _err(path, ln, f"hierarchy names unknown bone {child!r}")
-            if toks[0] != "root" and toks[0] not in by_name:
-                raise _err(path, ln, f"hierarchy names unknown bone {toks[0]!r}")
+            if child in parent_of:
+                raise _err(path, ln, f"bone {child!r} already has the parent {parent_of[child]!r}")
             parent_of[child] = toks[0]
     # order parents first (breadth-first from the root)
     ordered = ["root"]
@@ -234,11 +312,12 @@ def parse_amc(text: str, asf: AsfSkeleton, path: str = "<string>") -> dict[str, 
     """Parse AMC text: bone name → (T, n_dof) values as written (degrees or radians per header).
 
     Frames must be numbered 1, 2, … consecutively, and every frame must give each bone with DOF
-    exactly its DOF count of numbers (the root: its ``order``); otherwise ``ValueError`` naming
-    the file and line.
+    exactly once, with exactly its DOF count of finite numbers (the root: its ``order``);
+    otherwise ``ValueError`` naming the file and line.
     """
     degrees = asf.degrees
     frames: list[dict[str, np.ndarray]] = []
+    frame_lines: list[int] = []  # per frame, its last line (for messages)
     expect = {b.name: len([d for d in b.dof if d != "l"]) for b in asf.bones[1:]}
     expect["root"] = len(asf.root_order)
     for ln, raw in enumerate(text.splitlines(), start=1):
@@ -259,6 +338,7 @@ def parse_amc(text: str, asf: AsfSkeleton, path: str = "<string>") -> dict[str, 
                     path, ln, f"frame number {n} out of sequence (expected {len(frames) + 1})"
                 )
             frames.append({})
+            frame_lines.append(ln)
             continue
         if not frames:
             raise _err(path, ln, f"bone values before the first frame number: {s!r}")
@@ -269,11 +349,22 @@ def parse_amc(text: str, asf: AsfSkeleton, path: str = "<string>") -> dict[str, 
             raise _err(
                 path, ln, f"bone {name!r} has {len(toks) - 1} values, expected {expect[name]}"
             )
+        if name in frames[-1]:
+            raise _err(path, ln, f"bone {name!r} appears twice in frame {len(frames)}")
         frames[-1][name] = _nums(path, ln, toks[1:], expect[name], name)
+        frame_lines[-1] = ln
     if not frames:
         raise ValueError(f"{path}: no frames in the AMC file")
     if not frames[-1]:
         raise ValueError(f"{path}: the last frame ({len(frames)}) is empty (truncated AMC?)")
+    needed = [n for n, k in expect.items() if k > 0]
+    for k, f in enumerate(frames):
+        missing = [n for n in needed if n not in f]
+        if missing:
+            raise _err(
+                path, frame_lines[k], f"frame {k + 1} lacks bone(s) {missing} (every bone with "
+                "degrees of freedom must appear in every frame)",
+            )  # fmt: skip
     out: dict[str, np.ndarray] = {}
     for name, n in expect.items():
         arr = np.zeros((len(frames), n))
@@ -292,6 +383,7 @@ def read_asf_amc(
 
     ``fps``: AMC files do not store the frame rate; CMU's are 120 fps.
     """
+    fps = real_number(fps, "read_asf_amc: fps (Hz)", positive=True)
     asf = read_asf(asf_path)
     amc_p = Path(amc_path)
     vals = parse_amc(amc_p.read_text(encoding="utf-8", errors="replace"), asf, str(amc_p))

@@ -8,7 +8,8 @@ root positions). Any channel order per joint is honoured: the local rotation is 
 the rotation channels *in the order listed* (``Zrotation Yrotation Xrotation`` → Rz·Ry·Rx), and
 position channels add to the joint's offset.
 
-Malformed input (no ``MOTION``, a frame line with the wrong number of values, a non-numeric value,
+Malformed input (no ``MOTION``, a frame line with the wrong number of values, a non-numeric or
+non-finite value (``nan``, ``inf``) in an offset or a frame, a repeated joint name or channel,
 fewer or more frame lines than ``Frames:`` says, unbalanced braces) raises ``ValueError`` naming
 the file and the 1-based line number.
 
@@ -26,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mocap_gym._values import real_number
 from mocap_gym.body.skeleton import (
     JOINTS,
     N_JOINTS,
@@ -136,9 +138,12 @@ def _floats(lines: _Lines, toks: list[str], n: int, what: str) -> np.ndarray:
     if len(toks) != n:
         raise lines.error(f"{what}: expected {n} numbers, got {len(toks)}: {' '.join(toks)!r}")
     try:
-        return np.array([float(x) for x in toks])
+        values = np.array([float(x) for x in toks])
     except ValueError:
         raise lines.error(f"{what}: non-numeric value in {' '.join(toks)!r}") from None
+    if not np.all(np.isfinite(values)):
+        raise lines.error(f"{what}: expected {n} finite numbers, got {' '.join(toks)!r}")
+    return values
 
 
 def parse_bvh(text: str, path: str = "<string>") -> BvhFile:
@@ -165,7 +170,10 @@ def parse_bvh(text: str, path: str = "<string>") -> BvhFile:
                 raise lines.error("JOINT inside an End Site")
             if len(toks) < 2:
                 raise lines.error(f"{toks[0]} without a name")
-            names.append(" ".join(toks[1:]))
+            joint_name = " ".join(toks[1:])
+            if joint_name in names:
+                raise lines.error(f"joint name {joint_name!r} appears twice (names must be unique)")
+            names.append(joint_name)
             parents.append(stack[-1] if stack else -1)
             if lines.next_tokens("'{'") != ["{"]:
                 raise lines.error("expected '{'")
@@ -186,7 +194,12 @@ def parse_bvh(text: str, path: str = "<string>") -> BvhFile:
                 raise lines.error(f"CHANNELS says {n} channels but lists {len(ch)}")
             bad = [c for c in ch if c not in _ROT_CHANNELS + _POS_CHANNELS]
             if bad:
-                raise lines.error(f"unknown channel names {bad}")
+                raise lines.error(
+                    f"unknown channel names {bad}; expected {list(_POS_CHANNELS + _ROT_CHANNELS)}"
+                )
+            repeated = sorted({c for c in ch if ch.count(c) > 1})
+            if repeated:
+                raise lines.error(f"CHANNELS lists {repeated} more than once")
             channels.append(ch)
         elif key == "END":
             if not stack or stack[-1] < 0:
@@ -322,8 +335,7 @@ def write_bvh(
     standard BVH. Read it back with :func:`poses_from_skeleton_bvh`.
     """
     poses = check_full_poses(full_poses)
-    if not (np.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps must be positive, got {fps}")
+    fps = real_number(fps, "write_bvh: fps (Hz)", positive=True)
     t = poses.shape[0]
     local = skeleton.local_rotations(poses[:, 3:].reshape(t, N_JOINTS, 3))
     ang = np.rad2deg(matrix_to_euler_zyx(local))  # (T, 16, 3) rx ry rz
