@@ -84,7 +84,8 @@ def real_array(
         if arr.ndim != len(want) or any(
             w is not None and w != s for w, s in zip(want, arr.shape, strict=True)
         ):
-            shown = tuple("N" if w is None else w for w in want)
+            shown = "(" + ", ".join("N" if w is None else str(w) for w in want)
+            shown += ",)" if len(want) == 1 else ")"
             raise ValueError(f"{what} must have shape {shown}, got shape {arr.shape}")
     if finite:
         bad_mask = np.isinf(arr) if allow_nan else ~np.isfinite(arr)

@@ -151,7 +151,7 @@ def test_writer_rejects_bad_frames(tmp_path):
         with pytest.raises(ValueError, match="images=None"):
             w.add_frame(0, seq.masks(0), images=np.zeros((4, H, W, 3), np.uint8))
         w.add_frame(0, seq.masks(0))
-        with pytest.raises(ValueError, match=r"markers must be \(T, 15, 3\)"):
+        with pytest.raises(ValueError, match=r"markers \(mm\) must have shape \(N, 15, 3\)"):
             w.set_ground_truth(np.zeros((1, 14, 3)), initial_pose=np.zeros(51))
         w.set_ground_truth(np.zeros((1, 15, 3)), initial_pose=np.zeros(51))
     assert len(load_sequence(tmp_path / "s")) == 1

@@ -28,6 +28,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from mocap_gym._values import real_array
+
 #: Module that provides ``add_generate_parser(sub)`` for the ``generate`` subcommand.
 GENERATE_MODULE = "mocap_gym.datasets.generate"
 _COLORS_BGR = {"mask": (40, 40, 230), "model": (230, 90, 30), "both": (60, 200, 60)}
@@ -78,7 +80,7 @@ def load_poses(path: str | Path) -> np.ndarray:
             raise ValueError(f"{p}: every entry of a pose CSV must be a number ({exc})") from exc
     else:
         raise ValueError(f"{p}: pose files must be .npy or .csv")
-    poses = np.asarray(poses, dtype=np.float64)
+    poses = real_array(poses, f"{p}: poses (radians, mm)")  # no NaN, inf, bool or complex
     if poses.ndim == 1:
         poses = poses[None]
     if poses.ndim != 2 or poses.shape[1] != 51:

@@ -21,9 +21,12 @@ interrupted generation never leaves a folder that :func:`load_sequence` accepts.
 floats a frame), masks and images are decoded on demand, one frame at a time, and only the last
 ``cache_size`` frames are kept (memory independent of the sequence length).
 
-Errors (missing or incomplete ``meta.json``, a version newer than this reader, a missing camera
+Errors (missing or incomplete ``meta.json``, a version newer than this reader, a field of the
+wrong type or value (``fps`` not a positive finite number, an ``image_size`` that is not two
+positive integers, repeated camera names, a key repeated in one JSON object), a missing camera
 folder or video, cameras with different frame counts, an unreadable PNG or video, malformed
-ground truth) raise ``ValueError`` naming the file and the problem.
+ground truth (:func:`check_ground_truth`: not real numbers, inf, NaN in a frame marked valid,
+``valid`` not bool)) raise ``ValueError`` naming the file and the problem.
 """
 
 from __future__ import annotations
@@ -40,7 +43,9 @@ from typing import Any
 import cv2
 import numpy as np
 
+from mocap_gym._values import real_array
 from mocap_gym.body.skeleton import MARKERS
+from mocap_gym.cameras.rig import read_json_strict
 from mocap_gym.datasets.sequence import Sequence, lru_get
 from mocap_gym.datasets.video import VideoReader
 
@@ -51,6 +56,7 @@ __all__ = [
     "VERSION",
     "DiskSequence",
     "SequenceWriter",
+    "check_ground_truth",
     "info",
     "load_sequence",
     "save_sequence",
@@ -254,30 +260,19 @@ class SequenceWriter:
     ) -> None:
         """Ground truth of all frames: markers (T, 15, 3) mm, valid (T,) bool (default: markers
         finite), poses (T, 51) or None, initial_pose (51,) (default ``poses[0]``)."""
-        markers = np.asarray(markers, dtype=np.float64)
-        if markers.ndim != 3 or markers.shape[1:] != (len(MARKERS), 3):
-            raise ValueError(f"markers must be (T, {len(MARKERS)}, 3) mm, got {markers.shape}")
-        t = markers.shape[0]
-        gt = {"markers": markers}
+        markers = real_array(markers, "markers (mm)", (None, len(MARKERS), 3), allow_nan=True)
         if valid is None:
             valid = np.all(np.isfinite(markers), axis=(1, 2))
-        valid = np.asarray(valid)
-        if valid.shape != (t,):
-            raise ValueError(f"valid must be ({t},) bool, got {valid.shape}")
-        gt["valid"] = valid.astype(bool)
-        if poses is not None:
-            poses = np.asarray(poses, dtype=np.float64)
-            if poses.shape != (t, _N_POSE):
-                raise ValueError(f"poses must be ({t}, {_N_POSE}), got {poses.shape}")
-            gt["poses"] = poses
+        elif np.asarray(valid).dtype != np.bool_:
+            raise ValueError(f"valid must be a bool array, got dtype {np.asarray(valid).dtype}")
         if initial_pose is None:
             if poses is None:
                 raise ValueError("initial_pose is required when poses are not given")
-            initial_pose = poses[0]
-        initial_pose = np.asarray(initial_pose, dtype=np.float64)
-        if initial_pose.shape != (_N_POSE,):
-            raise ValueError(f"initial_pose must be ({_N_POSE},), got {initial_pose.shape}")
-        gt["initial_pose"] = initial_pose
+            initial_pose = np.asarray(poses)[0]
+        m, v, ps, x0 = check_ground_truth(markers, valid, poses, initial_pose, "ground truth")
+        gt = {"markers": m, "valid": v, "initial_pose": x0}
+        if ps is not None:
+            gt["poses"] = ps
         self._gt = gt
 
     # -------------------------------------------------------------- closing
@@ -331,6 +326,47 @@ class SequenceWriter:
             os.rename(self.partial, self.path)
         self._closed = True
         return self.path
+
+
+def check_ground_truth(
+    markers: np.ndarray,
+    valid: np.ndarray,
+    poses: np.ndarray | None,
+    initial_pose: np.ndarray,
+    source: str,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
+    """Validate ground truth of T frames; returns float64/bool copies.
+
+    ``markers`` (T, 15, 3) mm: real numbers, NaN (unknown) allowed only in frames with
+    ``valid`` False, never inf; ``valid`` (T,) bool (a bool array, not 0/1 numbers); ``poses``
+    (T, 51) or None and ``initial_pose`` (51,): finite in valid frames (``poses`` may be NaN in
+    invalid ones). ``ValueError`` naming ``source``, the array and the first bad frame.
+    """
+    n_markers = len(MARKERS)
+    m = real_array(markers, f"{source}: 'markers' (mm)", (None, n_markers, 3), allow_nan=True)
+    t = m.shape[0]
+    valid = np.asarray(valid)
+    if valid.dtype != np.bool_:
+        raise ValueError(f"{source}: 'valid' must be a bool array, got dtype {valid.dtype}")
+    if valid.shape != (t,):
+        raise ValueError(f"{source}: 'valid' must have shape ({t},), got {valid.shape}")
+    unknown = np.isnan(m).any(axis=(1, 2)) & valid
+    if unknown.any():
+        k = int(np.argmax(unknown))
+        raise ValueError(
+            f"{source}: 'markers' hold NaN in frame {k}, which 'valid' marks valid (a frame with "
+            "unknown markers must be flagged invalid)"
+        )
+    out_poses = None
+    if poses is not None:
+        out_poses = real_array(poses, f"{source}: 'poses'", (t, _N_POSE), allow_nan=True)
+        bad = np.isnan(out_poses).any(axis=1) & valid
+        if bad.any():
+            raise ValueError(
+                f"{source}: 'poses' hold NaN in frame {int(np.argmax(bad))}, which is marked valid"
+            )
+    x0 = real_array(initial_pose, f"{source}: 'initial_pose'", (_N_POSE,))
+    return m, valid.copy(), out_poses, x0
 
 
 def _imwrite(
@@ -387,10 +423,7 @@ def _read_meta(root: Path) -> dict:
         raise ValueError(f"{root}: not a folder; expected a {FORMAT} sequence folder{hint}")
     if not p.is_file():
         raise ValueError(f"{p}: missing; {root} is not a complete {FORMAT} sequence{hint}")
-    try:
-        meta = json.loads(p.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{p}: not valid JSON ({exc})") from exc
+    meta = read_json_strict(p)
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
         raise ValueError(f"{p}: field 'format' must be {FORMAT!r}, got {got!r}")
@@ -414,6 +447,39 @@ def _read_meta(root: Path) -> dict:
             raise ValueError(f"{p}: field {key!r} missing or of the wrong type ({meta.get(key)!r})")
     if meta["n_frames"] < 1:
         raise ValueError(f"{p}: 'n_frames' must be >= 1, got {meta['n_frames']}")
+    fps = meta["fps"]
+    if not (math.isfinite(fps) and fps > 0):
+        raise ValueError(
+            f"{p}: field 'fps' must be a positive, finite frame rate (Hz), got {fps!r}"
+        )
+    size = meta["image_size"]
+    if len(size) != 2 or any(isinstance(x, bool) or not isinstance(x, int) or x < 1 for x in size):
+        raise ValueError(
+            f"{p}: field 'image_size' must be [width, height], two positive integers, got {size!r}"
+        )
+    cams = meta["cameras"]
+    if (
+        not cams
+        or any(not isinstance(c, str) or not c for c in cams)
+        or len(set(cams)) != len(cams)
+    ):
+        raise ValueError(
+            f"{p}: field 'cameras' must be a non-empty list of distinct camera names, got {cams!r}"
+        )
+    for key in ("name", "subject"):
+        if key in meta and not isinstance(meta[key], str):
+            raise ValueError(f"{p}: field {key!r} must be a string, got {meta[key]!r}")
+    if "units" in meta and meta["units"] != "mm":
+        raise ValueError(f"{p}: field 'units' must be 'mm', got {meta['units']!r}")
+    if "has_poses" in meta and not isinstance(meta["has_poses"], bool):
+        raise ValueError(f"{p}: field 'has_poses' must be true or false, got {meta['has_poses']!r}")
+    if meta.get("metadata") is not None and not isinstance(meta["metadata"], dict):
+        raise ValueError(f"{p}: field 'metadata' must be an object, got {meta['metadata']!r}")
+    for key in ("masks", "images"):
+        if meta.get(key) is not None and not isinstance(meta[key], dict):
+            raise ValueError(
+                f'{p}: field {key!r} must be an object {{"storage": ...}}, got {meta[key]!r}'
+            )
     storage = (meta.get("masks") or {}).get("storage", "png")
     if storage not in MASK_STORAGES:
         raise ValueError(f"{p}: masks storage must be one of {MASK_STORAGES}, got {storage!r}")
@@ -552,10 +618,14 @@ class DiskSequence(Sequence):
                 raise ValueError(f"{p}: {k!r} must be {shape} for {t} frames, got {gt[k].shape}")
         if "poses" in gt and gt["poses"].shape != (t, _N_POSE):
             raise ValueError(f"{p}: 'poses' must be {(t, _N_POSE)}, got {gt['poses'].shape}")
-        self.markers = gt["markers"].astype(np.float64)
-        self.valid = gt["valid"].astype(bool)
-        self.initial_pose = gt["initial_pose"].astype(np.float64)
-        self.poses = gt["poses"].astype(np.float64) if "poses" in gt else None
+        if "has_poses" in self.meta and self.meta["has_poses"] != ("poses" in gt):
+            raise ValueError(
+                f"{p}: meta.json's 'has_poses' is {self.meta['has_poses']} but the file "
+                f"{'holds' if 'poses' in gt else 'lacks'} 'poses'"
+            )
+        self.markers, self.valid, self.poses, self.initial_pose = check_ground_truth(
+            gt["markers"], gt["valid"], gt.get("poses"), gt["initial_pose"], str(p)
+        )
 
     def __len__(self) -> int:
         return int(self.meta["n_frames"])
