@@ -61,6 +61,7 @@ from typing import Any
 
 import numpy as np
 
+from mocap_gym._values import real_array, real_number
 from mocap_gym.body.skeleton import MARKERS
 from mocap_gym.datasets.background import BackgroundModel
 from mocap_gym.datasets.sequence import Sequence, lru_get
@@ -125,6 +126,8 @@ def read_ofs(path: str | os.PathLike[str]) -> tuple[float, float, float]:
         im_st, mc_st, mc_sc = (float(t) for t in tokens)
     except ValueError as exc:
         raise ValueError(f"{p}: every entry of a .ofs file must be a number ({exc})") from exc
+    if not (math.isfinite(im_st) and math.isfinite(mc_st)):
+        raise ValueError(f"{p}: im_st and mc_st must be finite frame numbers, got {tokens[:2]}")
     if not (math.isfinite(mc_sc) and mc_sc > 0):
         raise ValueError(f"{p}: mc_sc (mocap frames per video frame) must be > 0, got {mc_sc}")
     return im_st, mc_st, mc_sc
@@ -251,7 +254,10 @@ def read_mocap(
 
         c = read_c3d(p)
         joints = virtual_joints(c.points, c.labels, joint_rules, source=str(p))
-        return Mocap(joints, c.rate or MOCAP_RATE, p, "markers")
+        rate = c.rate if c.rate else MOCAP_RATE  # 0: the file does not say
+        return Mocap(
+            joints, real_number(rate, f"{p}: POINT:RATE (Hz)", positive=True), p, "markers"
+        )
     if p.suffix.lower() != ".mat":
         raise ValueError(f"{p}: mocap must be a .c3d or .mat file")
     import scipy.io
@@ -261,10 +267,10 @@ def read_mocap(
     except Exception as exc:
         raise ValueError(f"{p}: unreadable .mat file ({exc})") from exc
     _, rate = _mat_get(mat, ("rate", "fps", "frame_rate"))
-    rate = float(rate) if rate is not None else MOCAP_RATE
+    rate = MOCAP_RATE if rate is None else real_number(rate, f"{p}: 'rate' (Hz)", positive=True)
     key, arr = _mat_get(mat, MAT_JOINT_KEYS)
     if key is not None:
-        a = np.asarray(arr, dtype=np.float64)
+        a = real_array(arr, f"{p}: {key!r} (mm; NaN = invalid)", allow_nan=True)
         if a.ndim == 2 and a.shape[1] == 3 * len(MARKERS):
             a = a.reshape(len(a), len(MARKERS), 3)
         if a.ndim != 3 or a.shape[1:] != (len(MARKERS), 3):
@@ -277,7 +283,7 @@ def read_mocap(
             a = a[:, [jn.index(m) for m in MARKERS]]
         _, valid = _mat_get(mat, ("valid",))
         if valid is not None:
-            valid = np.asarray(valid).astype(bool).ravel()
+            valid = _flags(valid, f"{p}: 'valid'")
             if valid.shape != (len(a),):
                 raise ValueError(f"{p}: 'valid' must be ({len(a)},), got {valid.shape}")
             a = a.copy()
@@ -291,7 +297,7 @@ def read_mocap(
             f"{p}: expected 15 joints under one of {MAT_JOINT_KEYS}, or 'Markers' (T, M, 3) with "
             f"'MarkerNames'; the file holds {keys}"
         )
-    m = np.asarray(markers, dtype=np.float64)
+    m = real_array(markers, f"{p}: {mkey!r} (mm)", allow_nan=True)
     labels = [str(s) for s in np.atleast_1d(names)]
     if m.ndim != 3 or m.shape[2] != 3 or m.shape[1] != len(labels):
         raise ValueError(
@@ -299,6 +305,17 @@ def read_mocap(
         )
     m = np.where(np.all(m == 0, axis=-1, keepdims=True), np.nan, m)
     return Mocap(virtual_joints(m, labels, joint_rules, source=str(p)), rate, p, "markers")
+
+
+def _flags(value: Any, what: str) -> np.ndarray:
+    """A (T,) bool array from bools or 0/1 numbers (MATLAB logicals may load as uint8)."""
+    a = np.asarray(value).ravel()
+    if a.dtype == np.bool_:
+        return a
+    if a.dtype.kind not in "iuf" or not np.all((a == 0) | (a == 1)):
+        shown = a[:8].tolist() if a.dtype.kind in "iufb" else a.dtype
+        raise ValueError(f"{what} must hold booleans (or 0/1), got {shown}")
+    return a == 1
 
 
 def _interp_joints(joints: np.ndarray, rows: np.ndarray) -> np.ndarray:
@@ -396,6 +413,13 @@ def _rough_initial_pose(markers: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return pose
 
 
+def _count(value: Any, what: str, minimum: int) -> int:
+    """An integer argument ``>= minimum`` (not a bool, not a float such as 3.5)."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ValueError(f"{what} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
 def load_humaneva(
     root: str | os.PathLike[str],
     subject: str = "S1",
@@ -451,6 +475,12 @@ def load_humaneva(
     unknown = [c for c in cameras if c not in CAMERAS]
     if unknown:
         raise ValueError(f"unknown HumanEva-I cameras {unknown}; expected some of {CAMERAS}")
+    start_frame = _count(start_frame, "start_frame", minimum=0)
+    if n_frames is not None:
+        n_frames = _count(n_frames, "n_frames", minimum=1)
+    if ofs_index_base not in (0, 1) or isinstance(ofs_index_base, bool):
+        raise ValueError(f"ofs_index_base must be 0 or 1, got {ofs_index_base!r}")
+    trial = _count(trial, "trial", minimum=0)
     stem = f"{action}_{trial}"
     # ---------------------------------------------------------------- mocap
     c3d_path = sdir / "Mocap_Data" / f"{stem}.c3d"
@@ -522,9 +552,7 @@ def load_humaneva(
         )
     if initial_pose is None:
         initial_pose = _rough_initial_pose(markers, valid)
-    initial_pose = np.asarray(initial_pose, dtype=np.float64)
-    if initial_pose.shape != (51,):
-        raise ValueError(f"initial_pose must be (51,), got {initial_pose.shape}")
+    initial_pose = real_array(initial_pose, "initial_pose (radians, mm)", (51,))
     fps = mc.rate / ofs[0][2]
     return HumanEvaSequence(
         name=f"HumanEva-I/{subject}/{stem}",
