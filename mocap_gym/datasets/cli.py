@@ -55,6 +55,14 @@ def parse_frames(text: str, n: int) -> range:
     return range(start, stop)
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def load_poses(path: str | Path) -> np.ndarray:
     """(N, 51) float64 poses from ``.npy`` or ``.csv``; ValueError naming the file otherwise."""
     p = Path(path)
@@ -69,11 +77,8 @@ def load_poses(path: str | Path) -> np.ndarray:
         except OSError as exc:
             raise ValueError(f"{p}: cannot read pose file ({exc})") from exc
         rows = [ln for ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
-        if rows:
-            try:
-                [float(x) for x in rows[0].split(",")]
-            except ValueError:
-                rows = rows[1:]  # a header line
+        if rows and not any(_is_number(x) for x in rows[0].split(",")):
+            rows = rows[1:]  # a header line (no cell is a number)
         try:
             poses = np.array([[float(x) for x in r.split(",")] for r in rows])
         except ValueError as exc:
