@@ -533,3 +533,22 @@ def test_humaneva_mat_refuses_bad_values(tmp_path, key, bad):
     scipy.io.savemat(p, good | {key: value})
     with pytest.raises(ValueError, match=r"Walking_1\.mat: '(rate|valid|joints)'"):
         read_mocap(p)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"fps": True}, r"fps \(Hz\) must be numeric .*bool"),
+        ({"fps": 0}, r"fps \(Hz\) must be positive"),
+        ({"fps": float("nan")}, r"fps \(Hz\) must be finite"),
+        ({"fps": 60, "subject": None}, "subject must be a string"),
+        ({"fps": 60, "name": 3}, "name must be a string"),
+        ({"fps": 60, "metadata": [1]}, "metadata must be a dict"),
+    ],
+)
+def test_sequence_writer_refuses_what_the_reader_would(tmp_path, kwargs, message):
+    from mocap_gym.datasets.format import SequenceWriter
+
+    with pytest.raises(ValueError, match=message):
+        SequenceWriter(tmp_path / "w", default_rig(40, 30), **kwargs)
+    assert not (tmp_path / "w.partial").exists()

@@ -43,7 +43,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from mocap_gym._values import real_array
+from mocap_gym._values import real_array, real_number
 from mocap_gym.body.skeleton import MARKERS
 from mocap_gym.cameras.rig import read_json_strict
 from mocap_gym.datasets.sequence import Sequence, lru_get
@@ -135,8 +135,13 @@ class SequenceWriter:
             raise ValueError(
                 f"images storage must be None or one of {IMAGE_STORAGES}, got {images!r}"
             )
-        if not (isinstance(fps, int | float) and math.isfinite(fps) and fps > 0):
-            raise ValueError(f"fps must be a positive number, got {fps!r}")
+        fps = real_number(fps, "fps (Hz)", positive=True)
+        if name is not None and not isinstance(name, str):
+            raise ValueError(f"name must be a string (or None: the folder name), got {name!r}")
+        if not isinstance(subject, str):
+            raise ValueError(f"subject must be a string, got {subject!r}")
+        if metadata is not None and not isinstance(metadata, dict):
+            raise ValueError(f"metadata must be a dict, got {type(metadata).__name__}")
         sizes = {(c.height, c.width) for c in rig.cameras}
         if len(sizes) != 1:
             raise ValueError(f"all cameras must share one image size, got (H, W) {sorted(sizes)}")
