@@ -28,6 +28,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from mocap_gym._values import real_array
+
 #: Module that provides ``add_generate_parser(sub)`` for the ``generate`` subcommand.
 GENERATE_MODULE = "mocap_gym.datasets.generate"
 _COLORS_BGR = {"mask": (40, 40, 230), "model": (230, 90, 30), "both": (60, 200, 60)}
@@ -53,6 +55,14 @@ def parse_frames(text: str, n: int) -> range:
     return range(start, stop)
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def load_poses(path: str | Path) -> np.ndarray:
     """(N, 51) float64 poses from ``.npy`` or ``.csv``; ValueError naming the file otherwise."""
     p = Path(path)
@@ -67,18 +77,15 @@ def load_poses(path: str | Path) -> np.ndarray:
         except OSError as exc:
             raise ValueError(f"{p}: cannot read pose file ({exc})") from exc
         rows = [ln for ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
-        if rows:
-            try:
-                [float(x) for x in rows[0].split(",")]
-            except ValueError:
-                rows = rows[1:]  # a header line
+        if rows and not any(_is_number(x) for x in rows[0].split(",")):
+            rows = rows[1:]  # a header line (no cell is a number)
         try:
             poses = np.array([[float(x) for x in r.split(",")] for r in rows])
         except ValueError as exc:
             raise ValueError(f"{p}: every entry of a pose CSV must be a number ({exc})") from exc
     else:
         raise ValueError(f"{p}: pose files must be .npy or .csv")
-    poses = np.asarray(poses, dtype=np.float64)
+    poses = real_array(poses, f"{p}: poses (radians, mm)")  # no NaN, inf, bool or complex
     if poses.ndim == 1:
         poses = poses[None]
     if poses.ndim != 2 or poses.shape[1] != 51:
