@@ -46,11 +46,13 @@ def test_knobs_reach_the_optimizer(toy_sequence):
     assert env.opt.survival_rate == pytest.approx(0.05)
     cma = ControlEnv(toy_sequence, optimizer="cmaes", budget=60)
     cma.reset(seed=0)
-    s0 = cma.opt.sigma
-    cma._apply(np.array([1.0]))  # what step() does before each generation: sigma doubles
-    assert cma.opt.sigma == pytest.approx(2 * s0)
+    # the declared knob: sigma in [1e-4, 2] search radii on a log scale
+    cma._apply(np.array([1.0]))  # what step() does before each generation
+    assert cma.opt.sigma == pytest.approx(2.0)
     cma._apply(np.array([-1.0]))
-    assert cma.opt.sigma == pytest.approx(s0)
+    assert cma.opt.sigma == pytest.approx(1e-4)
+    cma._apply(np.array([0.0]))  # the geometric middle
+    assert cma.opt.sigma == pytest.approx(np.sqrt(2.0 * 1e-4))
     de = ControlEnv(toy_sequence, optimizer="de", budget=60)
     de.reset(seed=0)
     de.step(np.array([-1.0, 1.0]))
