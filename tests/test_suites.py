@@ -1,9 +1,10 @@
-"""The builtin and cmu suites: names, deterministic ground truth, cache, CLI, bad input."""
+"""The suites: names and versions, real-motion windows, noise levels, cache keys, CLI, bad input."""
 
 from __future__ import annotations
 
 import json
 import os
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,10 @@ from mocap_gym.datasets.suites import (
     suite_names,
 )
 
-MOTIONS = Path(__file__).resolve().parents[2] / "shared" / "motions"
+MOTIONS = Path(
+    os.environ.get("MOCAP_GYM_MOTIONS")
+    or Path(__file__).resolve().parents[2] / "shared" / "motions"
+)
 needs_motions = pytest.mark.skipif(
     not all((MOTIONS / f).is_file() for f in CMU_CLIPS.values()),
     reason=f"CMU clips not found in {MOTIONS}",
@@ -39,54 +43,144 @@ def _gl_or_skip() -> None:
 
 # ----------------------------------------------------------------------------------- names
 def test_suite_and_sequence_names():
-    assert suite_names() == ["builtin-small", "builtin-full", "cmu-small", "cmu-full"]
-    for s in suite_names():
-        names = sequence_names(s)
-        assert len(names) == 9 and len(set(names)) == 9
-        assert all(n.startswith(s + "/") for n in names)
-    assert "builtin-small/S1_walking" in sequence_names("builtin-small")
+    names = suite_names()
+    current = ["builtin-small", "builtin-full", "procedural-small", "procedural-full"]
+    assert names[:4] == current and "cmu-small" in names
+    assert {"builtin-v1-small", "builtin-v1-full", "builtin-v2-small", "cmu-v1-small"} <= set(names)
+    for s in names:
+        seqs = sequence_names(s)
+        assert len(seqs) == 9 and len(set(seqs)) == 9
+        assert all(n.startswith(s + "/") for n in seqs)
+    assert "builtin-small@exact/S1_walking" in sequence_names("builtin-small@exact")
     assert split_name("cmu-full/S3_gesturing")[:3] == ("cmu", "S3", "gesturing")
-    assert split_name("builtin-small/S2_boxing")[3].n_frames == suites.VARIANTS["small"].n_frames
+    assert split_name("builtin-small/S2_boxing")[3].n_frames == 60
+
+
+def test_unversioned_names_mean_the_current_version():
+    n = suites.parse_name("builtin-small/S1_walking")
+    assert n.family.name == "builtin-v2" and n.family.motion == "asset"
+    assert n.noise.name == "lab" and n.canonical == "builtin-v2-small/S1_walking"
+    assert suites.parse_name("procedural-full/S2_boxing").family.motion == "procedural"
+    v1 = suites.parse_name("builtin-v1-small/S1_walking")
+    assert (v1.family.motion, v1.noise.name, v1.variant.n_frames) == ("procedural", "bgsub-v1", 10)
+    # version 1 keeps its seeds: CRC-32 of the unversioned name, as before version 2
+    assert v1.seed == zlib.crc32(b"builtin/S1_walking")
+    assert suites.parse_name("builtin-small@exact/S1_walking").canonical == (
+        "builtin-v2-small@exact/S1_walking"
+    )
+    # the default level is not spelled in the canonical name
+    assert suites.parse_name("builtin-v1-small@bgsub-v1/S1_walking").canonical == (
+        "builtin-v1-small/S1_walking"
+    )
 
 
 @pytest.mark.parametrize(
-    ("name", "close"),
+    ("name", "match"),
     [
-        ("builtin-small/S1_walkin", "builtin-small/S1_walking"),
-        ("builtin-smal/S2_boxing", "builtin-small/S2_boxing"),
-        ("cmu-small/s3_gesturing", "cmu-small/S3_gesturing"),
+        ("builtin-small/S1_walkin", "did you mean 'builtin-small/S1_walking'"),
+        ("builtin-smal/S2_boxing", "did you mean 'builtin-small'"),
+        ("builtin-tiny/S2_boxing", r"VARIANT in \['small', 'full'\]"),
+        ("builtin-v9-small/S2_boxing", "unknown suite 'builtin-v9-small'"),
+        ("cmu-small/s3_gesturing", "did you mean 'cmu-small/S3_gesturing'"),
+        (
+            "builtin-small@noisy/S1_walking",
+            r"expected one of \['exact', 'lab', 'bgsub-v1', 'harsh'\]",
+        ),
+        ("builtin-small@/S1_walking", "must be followed by a noise level"),
+        ("builtin-small", "SUITE\\[@NOISE\\]/SUBJECT_ACTION"),
     ],
 )
-def test_unknown_name_suggests_close_matches(name, close):
-    with pytest.raises(ValueError, match="unknown sequence") as info:
+def test_unknown_names_list_the_valid_ones(name, match):
+    with pytest.raises(ValueError, match=match):
         get_sequence(name)
-    assert close in str(info.value)
 
 
 def test_unknown_suite():
     with pytest.raises(ValueError, match="did you mean 'builtin-small'"):
         sequence_names("builtin-smal")
+    with pytest.raises(ValueError, match="unknown mask noise level 'x'"):
+        sequence_names("builtin-small@x")
+
+
+def test_the_resolver_takes_noise_levels():
+    from mocap_gym.datasets.resolver import expand_sequence
+
+    refs, problem = expand_sequence("builtin-small@harsh")
+    assert problem is None and len(refs) == 9
+    assert refs[0] == (
+        "builtin-small@harsh/S1_walking",
+        "S1_walking",
+        "suite:builtin-small@harsh/S1_walking",
+    )
+    refs, problem = expand_sequence("builtin-small@nope/S1_walking")
+    assert refs == [] and "unknown mask noise level 'nope'" in problem
 
 
 # ----------------------------------------------------------------------------------- motion
-def test_builtin_ground_truth_is_deterministic():
-    for name in sequence_names("builtin-small"):
+@pytest.mark.parametrize("suite", ["builtin-v1-small", "builtin-small", "procedural-small"])
+def test_ground_truth_is_deterministic(suite):
+    for name in sequence_names(suite):
         a, da = sequence_motion(name)
         b, db = sequence_motion(name)
         np.testing.assert_array_equal(a, b)
         assert da == db
-        assert a.shape == (suites.VARIANTS["small"].n_frames, 51)
+        assert a.shape == (suites.parse_name(name).variant.n_frames, 51)
         assert np.isfinite(a).all()
         assert np.abs(a[:, :2]).max() <= 1000.0  # root within the capture square
     # the subjects perform different stretches, and different bodies give different markers
-    s1, _ = sequence_motion("builtin-small/S1_boxing")
-    s2, _ = sequence_motion("builtin-small/S2_boxing")
+    s1, _ = sequence_motion(f"{suite}/S1_boxing")
+    s2, _ = sequence_motion(f"{suite}/S2_boxing")
     assert not np.allclose(s1, s2)
 
 
-def test_full_variant_is_long():
-    poses, desc = sequence_motion("builtin-full/S1_walking")
-    assert poses.shape == (suites.VARIANTS["full"].n_frames, 51)
+def test_v1_windows_are_fixed_fractions():
+    for subject, frac in (("S1", 0.15), ("S2", 0.5), ("S3", 0.85)):
+        _, desc = sequence_motion(f"builtin-v1-small/{subject}_gesturing")
+        start = round(frac * (240 - 10))  # 4 s of procedural gesturing at 60 fps, 10 frames
+        assert desc["frames"] == [start, start + 10]
+
+
+def test_real_motion_windows_have_maximal_motion_energy():
+    """S1's window is the clip's most energetic 60 frames; S2 and S3 keep half a window away."""
+    from mocap_gym.datasets.motion.cmu_asset import load_cmu_motion
+    from mocap_gym.datasets.motion.windows import motion_energy, window_scores
+
+    for action in suites.ACTIONS:
+        starts = {}
+        for subject in suites.SUBJECT_NAMES:
+            poses, desc = sequence_motion(f"builtin-small/{subject}_{action}")
+            a, b = desc["frames"]
+            assert b - a == 60 == len(poses)
+            starts[subject] = a
+            clip = load_cmu_motion(subject, action)
+            np.testing.assert_allclose(  # the window's poses, up to turning and centring
+                poses[:, 6:], clip[a:b, 6:], atol=1e-9
+            )
+        e = motion_energy(load_body("S1").markers(load_cmu_motion("S1", action)))
+        scores = window_scores(e, 60)
+        assert starts["S1"] == int(np.argmax(scores))
+        assert abs(starts["S2"] - starts["S1"]) >= 30
+        assert min(abs(starts["S3"] - starts["S1"]), abs(starts["S3"] - starts["S2"])) >= 30
+
+
+def test_full_variant_takes_the_whole_clip():
+    from mocap_gym.datasets.motion.cmu_asset import load_cmu_motion
+
+    poses, desc = sequence_motion("builtin-full/S1_boxing")
+    assert len(poses) == len(load_cmu_motion("S1", "boxing")) == 387
+    walk, desc = sequence_motion("builtin-full/S2_walking")
+    assert 90 <= len(walk) <= len(load_cmu_motion("S2", "walking"))
+    assert np.abs(walk[:, :2]).max() <= 1000.0 + 1e-6
+    step = np.linalg.norm(np.diff(walk[:, :2], axis=0), axis=1)
+    assert step.mean() > 10.0  # it walks (60 fps: about 20 mm a frame)
+    # on the diagonal: the walk's net displacement runs along x = y
+    d = walk[-1, :2] - walk[0, :2]
+    assert abs(abs(d[0]) - abs(d[1])) < 0.1 * np.linalg.norm(d)
+
+
+def test_old_full_variant_is_long():
+    poses, desc = sequence_motion("builtin-v1-full/S1_walking")
+    assert poses.shape == (120, 51)
     assert np.abs(poses[:, :2]).max() <= 1000.0
     assert desc["source"] == "procedural:walking"
 
@@ -94,7 +188,7 @@ def test_full_variant_is_long():
 @needs_motions
 def test_cmu_motion_from_the_shared_clips():
     for action in suites.ACTIONS:
-        poses, desc = sequence_motion(f"cmu-small/S1_{action}", MOTIONS)
+        poses, desc = sequence_motion(f"cmu-v1-small/S1_{action}", MOTIONS)
         assert poses.shape == (10, 51) and np.isfinite(poses).all()
         assert desc["source"] == f"cmu:{CMU_CLIPS[action]}" and len(desc["sha256"]) == 64
         assert np.abs(poses[:, :2]).max() <= 1000.0
@@ -105,8 +199,8 @@ def test_cmu_motion_from_the_shared_clips():
 
 @needs_motions
 def test_cmu_full_walk_is_cut_to_fit_the_capture_area():
-    poses, desc = sequence_motion("cmu-full/S2_walking", MOTIONS)
-    assert 60 <= len(poses) <= suites.VARIANTS["full"].n_frames
+    poses, desc = sequence_motion("cmu-v1-full/S2_walking", MOTIONS)
+    assert 60 <= len(poses) <= 120
     assert desc["n_frames"] == len(poses)
     assert np.abs(poses[:, :2]).max() <= 1000.0 + 1e-6
     step = np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1)
@@ -133,14 +227,14 @@ def test_cmu_needs_a_motion_folder(monkeypatch, tmp_path):
 def cache(tmp_path_factory):
     _gl_or_skip()
     root = tmp_path_factory.mktemp("cache")
-    seq = get_sequence("builtin-small/S3_gesturing", cache_dir=root)
+    seq = get_sequence("builtin-v1-small/S3_gesturing", cache_dir=root)
     return root, seq
 
 
 def test_generated_on_first_use_then_read_from_the_cache(cache, monkeypatch):
     root, seq = cache
-    assert seq.name == "builtin-small/S3_gesturing"
-    assert Path(seq.path).parent == root / "builtin-small"
+    assert seq.name == "builtin-v1-small/S3_gesturing"
+    assert Path(seq.path).parent == root / "builtin-v1-small"
     assert len(seq) == 10 and seq.masks(0).shape == (4, 240, 320)
     poses, _ = sequence_motion(seq.name)
     np.testing.assert_array_equal(seq.poses, poses)
@@ -155,7 +249,7 @@ def test_generated_on_first_use_then_read_from_the_cache(cache, monkeypatch):
     again = get_sequence(seq.name, cache_dir=root)
     assert again.path == seq.path
     # nothing left behind: no temporary or partial folders
-    leftovers = [p.name for p in (root / "builtin-small").iterdir() if p.is_dir()]
+    leftovers = [p.name for p in (root / "builtin-v1-small").iterdir() if p.is_dir()]
     assert leftovers == [Path(seq.path).name]
 
 
@@ -175,6 +269,23 @@ def test_a_definition_change_invalidates_the_cache(cache, monkeypatch):
     assert suites._cached_path(seq.name, root, None)[0] != before
 
 
+def test_versions_and_noise_levels_have_their_own_cache_entries(tmp_path):
+    paths = {
+        suites._cached_path(n, tmp_path, None)[0]
+        for n in (
+            "builtin-v1-small/S1_walking",
+            "builtin-v2-small/S1_walking",
+            "procedural-small/S1_walking",
+            *(f"builtin-small@{lv}/S1_walking" for lv in ("exact", "bgsub-v1", "harsh")),
+        )
+    }
+    assert len(paths) == 6
+    # an unversioned name and its versioned one share the entry (the same data)
+    a = suites._cached_path("builtin-small/S1_walking", tmp_path, None)[0]
+    assert a == suites._cached_path("builtin-v2-small@lab/S1_walking", tmp_path, None)[0]
+    assert a.parent.name == "builtin-v2-small"
+
+
 def test_cli_generate_reuses_the_cache(cache, tmp_path, capsys):
     from mocap_gym.datasets.cli import main
 
@@ -187,6 +298,12 @@ def test_cli_generate_reuses_the_cache(cache, tmp_path, capsys):
     assert meta["name"] == seq.name and meta["complete"] is True
     assert main(["generate", "--sequence", "builtin-small/S1_walkin", "--quiet"]) == 2
     assert "did you mean" in capsys.readouterr().err
+    # --out onto a copy already there: one line, status 2, before generating anything
+    rc = main(["generate", "--sequence", seq.name, "--cache", str(root), "--out", str(out),
+               "--quiet"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 2 and "already exists" in err and "--overwrite" in err
+    assert len(err.strip().splitlines()) == 1
 
 
 def test_cli_custom_sequence(tmp_path):
@@ -223,7 +340,7 @@ def test_concurrent_generation_is_safe(tmp_path):
 
     code = (
         "import sys; from mocap_gym.datasets.suites import get_sequence; "
-        "s = get_sequence('builtin-small/S1_boxing', cache_dir=sys.argv[1]); print(s.path)"
+        "s = get_sequence('builtin-v1-small/S1_boxing', cache_dir=sys.argv[1]); print(s.path)"
     )
     env = {**os.environ}
     procs = [
@@ -238,14 +355,14 @@ def test_concurrent_generation_is_safe(tmp_path):
     from mocap_gym.datasets.formats.disk import load_sequence
 
     assert len(load_sequence(paths.pop())) == 10
-    assert len([p for p in (tmp_path / "builtin-small").iterdir() if p.is_dir()]) == 1
+    assert len([p for p in (tmp_path / "builtin-v1-small").iterdir() if p.is_dir()]) == 1
 
 
 @pytest.mark.slow
 @needs_motions
 def test_cmu_small_sequence_generates(tmp_path):
     _gl_or_skip()
-    seq = get_sequence("cmu-small/S1_walking", cache_dir=tmp_path, motions_dir=MOTIONS)
+    seq = get_sequence("cmu-v1-small/S1_walking", cache_dir=tmp_path, motions_dir=MOTIONS)
     assert len(seq) == 10
     assert seq.metadata["motion"]["source"] == "cmu:07_01.bvh"
     assert 0.6 <= seq.metadata["mask_quality"]["iou_mean"] <= 0.99
@@ -253,14 +370,53 @@ def test_cmu_small_sequence_generates(tmp_path):
 
 def test_generate_suite_in_parallel_matches_serial(tmp_path: Path) -> None:
     _gl_or_skip()
-    par = generate_suite("builtin-small", cache_dir=tmp_path, workers=2)
-    assert [s.name for s in par] == sequence_names("builtin-small")
-    for name in ("builtin-small/S1_walking", "builtin-small/S3_gesturing"):
+    par = generate_suite("builtin-v1-small", cache_dir=tmp_path, workers=2)
+    assert [s.name for s in par] == sequence_names("builtin-v1-small")
+    for name in ("builtin-v1-small/S1_walking", "builtin-v1-small/S3_gesturing"):
         p = next(s for s in par if s.name == name)
         s = get_sequence(name)  # the session's cache, generated in one process
-        assert Path(p.path).parent == tmp_path / "builtin-small"
+        assert Path(p.path).parent == tmp_path / "builtin-v1-small"
         np.testing.assert_array_equal(p.markers, s.markers)
         np.testing.assert_array_equal(p.poses, s.poses)
         assert all(np.array_equal(p.masks(t), s.masks(t)) for t in range(len(s)))
     with pytest.raises(ValueError, match="workers must be >= 1"):
-        generate_suite("builtin-small", cache_dir=tmp_path, workers=0)
+        generate_suite("builtin-v1-small", cache_dir=tmp_path, workers=0)
+
+
+@needs_motions
+def test_cmu_suite_reads_the_same_motion_as_the_shipped_asset():
+    """cmu-small retargets the user's clips; builtin-small ships them as float32."""
+    for name in ("S1_walking", "S2_gesturing", "S3_boxing"):
+        a, da = sequence_motion(f"builtin-small/{name}")
+        b, db = sequence_motion(f"cmu-small/{name}", MOTIONS)
+        assert da["frames"] == db["frames"] and da["sha256"] == db["sha256"]
+        np.testing.assert_allclose(a, b, atol=2e-3)  # mm / rad: float32 rounding
+
+
+def test_exact_masks_and_their_quality(tmp_path):
+    """The small real-motion suite at the exact level: 60 frames, masks = exact silhouettes."""
+    _gl_or_skip()
+    from mocap_gym.datasets.synthetic.noise import sequence_mask_quality
+
+    seq = get_sequence("builtin-small@exact/S3_boxing", cache_dir=tmp_path)
+    assert len(seq) == 60 and seq.masks(0).shape == (4, 144, 192)
+    assert seq.metadata["noise"] == "exact" and seq.metadata["masks_from"] == "ideal"
+    q = sequence_mask_quality(seq)
+    assert q["frames"] == 60
+    assert q["iou_min"] == q["precision_min"] == q["recall_min"] == 1.0
+
+
+@pytest.mark.slow
+def test_noise_levels_order_the_mask_quality(tmp_path):
+    """exact > lab > harsh in IoU on one sequence; lab's errors are balanced."""
+    _gl_or_skip()
+    from mocap_gym.datasets.synthetic.noise import sequence_mask_quality
+
+    q = {
+        lv: sequence_mask_quality(get_sequence(f"builtin-small@{lv}/S1_walking", tmp_path))
+        for lv in ("exact", "lab", "harsh")
+    }
+    assert q["exact"]["iou_mean"] == 1.0
+    assert 0.8 <= q["lab"]["iou_mean"] < 1.0
+    assert q["harsh"]["iou_mean"] < q["lab"]["iou_mean"] - 0.1
+    assert abs(q["lab"]["precision_mean"] - q["lab"]["recall_mean"]) < 0.05

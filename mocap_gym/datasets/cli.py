@@ -2,12 +2,18 @@
 
 Subcommands:
 
-* ``info PATH [--json]``: the summary of a sequence folder (:func:`mocap_gym.datasets.format.info`).
-* ``show PATH --frames A:B --out FILE [--poses FILE.npy|.csv] [--backend fast] [--cameras ...]``:
+* ``info WHAT [--json]``: ``WHAT`` is a sequence folder (its summary,
+  :func:`mocap_gym.datasets.formats.disk.info`), a suite sequence (``builtin-small/S1_walking``)
+  or a whole suite (``builtin-small@harsh``): a table, one row per sequence, of frames and mask
+  quality against the exact silhouettes (IoU, precision, recall: the mean over frames and the
+  worst frame; :func:`mocap_gym.datasets.synthetic.noise.sequence_mask_quality`). Suite
+  sequences are generated into the cache first if missing.
+* ``show WHAT --frames A:B --out FILE [--poses FILE.npy|.csv] [--backend fast] [--cameras ...]``:
   an overlay of images (when the folder has them), foreground masks and, with a pose file, the
   tracking model's silhouettes, one tile per camera. ``--out`` ending in ``.png``/``.jpg`` writes
   one frame (``--frames A`` or a range of one frame); ``.mp4``/``.avi`` a video of the range.
   Colours: mask only red, model only blue, both green; without poses the mask is green.
+  ``WHAT``: a sequence folder or a suite sequence name.
 * ``generate``: registered by ``mocap_gym.datasets.generate.add_generate_parser(sub)`` when that
   module exists (:data:`GENERATE_MODULE`); the function adds a subparser and sets its ``func``
   (``func(args) -> int``) with ``set_defaults``.
@@ -127,10 +133,53 @@ def compose_grid(tiles: list[np.ndarray], names: list[str], label: str) -> np.nd
 
 
 # ----------------------------------------------------------------------------------- commands
+def _open(what: str):
+    """A sequence folder, else a suite sequence name (generated into the cache if missing)."""
+    from mocap_gym.datasets.formats.disk import load_sequence
+    from mocap_gym.datasets.suites import get_sequence
+
+    if Path(what).exists():
+        return load_sequence(what)
+    try:
+        return get_sequence(what)
+    except ValueError as exc:
+        raise ValueError(f"{what}: no such sequence folder, nor a suite sequence ({exc})") from None
+
+
+def _quality_table(names: list[str], as_json: bool) -> int:
+    from mocap_gym.datasets.suites import get_sequence
+    from mocap_gym.datasets.synthetic.noise import sequence_mask_quality
+
+    rows = []
+    for name in names:
+        seq = get_sequence(name)
+        rows.append({"sequence": name, "frames": len(seq), **sequence_mask_quality(seq)})
+    if as_json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    width = max(len(r["sequence"]) for r in rows)
+    print(f"{'sequence':<{width}}  frames  IoU mean/worst  precision mean/worst  recall mean/worst")
+    for r in rows:
+        print(
+            f"{r['sequence']:<{width}}  {r['frames']:>6}  {r['iou_mean']:.3f} / {r['iou_min']:.3f}"
+            f"   {r['precision_mean']:.3f} / {r['precision_min']:.3f}        "
+            f"{r['recall_mean']:.3f} / {r['recall_min']:.3f}"
+        )
+    return 0
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     from mocap_gym.datasets.formats.disk import info
 
-    summary = info(args.path)
+    what = args.path
+    if not Path(what).exists():
+        from mocap_gym.datasets.suites import parse_name, sequence_names
+
+        if "/" in what:
+            parse_name(what)
+            return _quality_table([what], args.json)
+        return _quality_table(sequence_names(what), args.json)
+    summary = info(what)
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
@@ -149,9 +198,11 @@ def cmd_info(args: argparse.Namespace) -> int:
 def cmd_show(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from mocap_gym.datasets.formats.disk import load_sequence
-
-    seq = load_sequence(args.path)
+    if args.fps is not None and not (math.isfinite(args.fps) and args.fps > 0):
+        raise ValueError(f"--fps must be a positive frame rate, got {args.fps}")
+    if args.cameras is not None and not [c for c in args.cameras.split(",") if c.strip()]:
+        raise ValueError(f"--cameras must name at least one camera, got {args.cameras!r}")
+    seq = _open(args.path)
     frames = parse_frames(args.frames, len(seq))
     out = Path(args.out)
     ext = out.suffix.lower()
@@ -256,9 +307,16 @@ def build_parser() -> argparse.ArgumentParser:
         description="Inspect, visualise and generate mocap_gym sequences (docs/format.md).",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    p = sub.add_parser("info", help="print a sequence folder's summary",
-                       description="Print the summary of a sequence folder.")  # fmt: skip
-    p.add_argument("path", help="sequence folder (holds meta.json)")
+    p = sub.add_parser(
+        "info",
+        help="print a sequence folder's summary, or the mask quality of suite sequences",
+        description=(
+            "Print the summary of a sequence folder, or the mask quality (IoU, precision, "
+            "recall against the exact silhouettes: mean and worst frame) of a suite sequence or "
+            "of every sequence of a suite (e.g. builtin-small, builtin-small@harsh)."
+        ),
+    )
+    p.add_argument("path", metavar="WHAT", help="sequence folder, SUITE/SEQUENCE, or SUITE")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_info)
     p = sub.add_parser(
@@ -269,7 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
             "silhouettes: red = mask only, blue = model only, green = both."
         ),
     )
-    p.add_argument("path", help="sequence folder")
+    p.add_argument("path", metavar="WHAT", help="sequence folder or SUITE/SEQUENCE")
     p.add_argument("--frames", default="0", help="A (one frame) or A:B (B excluded); default 0")
     p.add_argument("--out", required=True, help="output .png/.jpg (one frame) or .mp4/.avi")
     p.add_argument("--poses", help="(N, 51) full poses, .npy or .csv (N = T or B - A)")
@@ -288,6 +346,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except ValueError as exc:
+    except (ValueError, OSError) as exc:  # bad input, missing or unreadable files
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -64,7 +64,9 @@ def add_generate_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentPar
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     what = p.add_mutually_exclusive_group(required=True)
-    what.add_argument("--suite", help="a suite: builtin-small, builtin-full, cmu-small, cmu-full")
+    what.add_argument(
+        "--suite", help="a suite, e.g. builtin-small, builtin-full@exact, builtin-v1-small"
+    )
     what.add_argument("--sequence", help="one suite sequence, e.g. builtin-small/S1_walking")
     what.add_argument("--motion", type=Path, help="custom: a motion file (.bvh, or .amc + .asf)")
     p.add_argument("--motions", type=Path, help="folder of the CMU clips (cmu suites)")
@@ -104,15 +106,22 @@ def cmd_generate(args: argparse.Namespace) -> int:
         if args.motion is not None:
             return _custom(args)
         return _suite(args)
-    except FileNotFoundError as exc:
+    except OSError as exc:  # a missing motion file, an unwritable --out
         print(f"error: {exc}", file=sys.stderr)
         return 2
 
 
 def _suite(args: argparse.Namespace) -> int:
-    from mocap_gym.datasets.suites import generate_suite, get_sequence
+    from mocap_gym.datasets.suites import generate_suite, get_sequence, sequence_names
 
     progress = not args.quiet
+    if args.out is not None and not args.overwrite:  # refuse before generating anything
+        names = sequence_names(args.suite) if args.suite is not None else [args.sequence]
+        taken = [n for n in names if (args.out / n).exists()]
+        if taken:
+            raise ValueError(
+                f"--out {args.out}: {taken[0]} already exists there; pass --overwrite to replace"
+            )
     if args.suite is not None:
         seqs = generate_suite(
             args.suite, args.cache, args.motions, progress=progress, workers=args.workers
@@ -147,6 +156,8 @@ def _custom(args: argparse.Namespace) -> int:
 
     if args.out is None:
         raise ValueError("--motion needs --out (the sequence folder to write)")
+    if args.out.exists() and not args.overwrite:
+        raise ValueError(f"--out {args.out}: already exists; pass --overwrite to replace it")
     rig = CameraRig.load(args.rig) if args.rig is not None else default_rig()
     if args.size is not None:
         rig = rig.scaled(*args.size)

@@ -2,8 +2,10 @@
 
 A grid, a CLI or a script names a sequence in one of four ways:
 
-* a suite, ``"builtin-small"``: all its sequences;
-* ``"suite/sequence"``, e.g. ``"builtin-small/S1_walking"`` (:mod:`mocap_gym.datasets.suites`);
+* a suite, ``"builtin-small"``: all its sequences; ``"builtin-small@exact"``: at another mask
+  noise level (:mod:`mocap_gym.datasets.synthetic.noise`);
+* ``"suite/sequence"``, e.g. ``"builtin-small/S1_walking"``, ``"builtin-small@exact/S1_walking"``
+  (:mod:`mocap_gym.datasets.suites`);
 * a name given to :func:`register_sequence` in this process;
 * ``"package.module:function"``: a callable that returns a Sequence.
 
@@ -117,9 +119,18 @@ def expand_sequence(
             return [], f"sequence {entry!r} is not a callable returning a Sequence"
         short = entry.rpartition(":")[2].rpartition(".")[2]
         return [(entry, short, f"py:{entry}")], None
-    if entry in index:
-        return [(f"{entry}/{s}", s, f"suite:{entry}/{s}") for s in index[entry]], None
     suite, sep, seq = entry.partition("/")
+    base, at, noise = suite.partition("@")
+    if at and base in index:  # a suite at another mask-noise level: SUITE@NOISE
+        from mocap_gym.datasets.synthetic.noise import noise_names
+
+        if noise not in noise_names():
+            return [], (
+                f"unknown mask noise level {noise!r} in {entry!r}; expected one of {noise_names()}"
+            )
+        index = {**index, suite: index[base]}
+    if not sep and suite in index:
+        return [(f"{entry}/{s}", s, f"suite:{entry}/{s}") for s in index[entry]], None
     if sep and suite in index:
         if seq in index[suite]:
             return [(entry, seq, f"suite:{entry}")], None

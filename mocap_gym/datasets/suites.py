@@ -2,51 +2,68 @@
 
 HumanEva-I (the paper's data) needs a licence we cannot ship, so each suite rebuilds its nine
 sequences, ``S1..S3 × walking, gesturing, boxing``, as synthetic recordings
-(:func:`mocap_gym.datasets.recording.record`): our three recorded subjects (different build and
-height, :data:`mocap_gym.body.mesh.SUBJECTS`), the default four-camera rig, the default lab
-scene, masks from real background subtraction. Names are ``SUITE/SEQUENCE``, e.g.
-``builtin-small/S1_walking``, ``cmu-full/S3_boxing``.
+(:func:`mocap_gym.datasets.synthetic.recording.record`): our three recorded subjects (different
+build and height, :data:`mocap_gym.body.mesh.SUBJECTS`), the default four-camera rig, the default
+lab scene, masks from background subtraction (or exact; see *Mask noise*).
 
-=========  ===============================================================================
-suite      motion
-=========  ===============================================================================
-builtin    procedural walking (normative gait curves), gesturing and boxing
-           (:func:`mocap_gym.datasets.motion.procedural_motion`), fixed seeds: identical
-           ground truth on every machine, nothing to download
-cmu        real CMU motion capture retargeted onto each subject: ``07_01.bvh`` (walk),
-           ``111_37.bvh`` (wave), ``80_10.bvh`` (boxing) from a folder the user names
-           (``motions_dir=`` or ``$MOCAP_GYM_MOTIONS``; our CI uses ``../shared/motions``),
-           resampled to 60 fps, the T-pose frame dropped
-=========  ===============================================================================
+**Names.** ``SUITE[@NOISE]/SEQUENCE`` with ``SUITE = FAMILY-VARIANT``, e.g.
+``builtin-small/S1_walking``, ``builtin-small@exact/S1_walking``, ``cmu-full/S3_boxing``,
+``builtin-v1-small/S2_gesturing``. A family name without a version (``builtin``, ``procedural``,
+``cmu``) means its current version; a versioned name (``builtin-v1``) stays what it was, so that
+earlier results can be regenerated.
 
-=========  ======  ========  =====  ======  ============================================
-variant    frames  size      fps    images  use
-=========  ======  ========  =====  ======  ============================================
-small      10      320x240   60     png     tests, quick presets (whole suite < 1 min)
-full       120     640x480   60     jpg     benchmarks (generated on demand, minutes)
-=========  ======  ========  =====  ======  ============================================
+=================  ========================================================================
+family             motion
+=================  ========================================================================
+``builtin-v2``     real motion, shipped: the three CMU clips retargeted onto each subject
+(``builtin``)      (:mod:`mocap_gym.datasets.motion.cmu_asset`; nothing to download): walk
+                   ``07_01``, wave ``111_37``, boxing ``80_10``
+``procedural-v2``  procedural walking (normative gait curves), gesturing and boxing
+(``procedural``)   (:func:`mocap_gym.datasets.motion.procedural_motion`), fixed seeds
+``cmu-v2``         the same CMU clips, read and retargeted from a folder the user names
+(``cmu``)          (``motions_dir=`` or ``$MOCAP_GYM_MOTIONS``; our CI uses ``../shared/motions``)
+``builtin-v1``     the first built-in suite, as it was: procedural motion, 10 / 120 frames,
+                   ``bgsub-v1`` masks (what ``builtin`` meant before version 2)
+``cmu-v1``         the first cmu suite, as it was (10 / 120 frames, ``bgsub-v1`` masks)
+=================  ========================================================================
 
-The three subjects perform different stretches of each motion (S1 early, S2 in the middle, S3
-late in the clip), as HumanEva's subjects perform their own trials. Walking paths are moved to
-the capture area: the procedural walk follows a circle of radius 0.9 m; a CMU walk is centred on
-the origin and turned so that it runs along the square's diagonal, and the full variant keeps
-only as many frames as fit within ``|x|, |y| <= 1 m`` (fewer than 120 for a fast walker; the
-number is in the metadata).
+=========  ===========  ========  =====  ======  =============================================
+variant    frames       size      fps    images  use
+=========  ===========  ========  =====  ======  =============================================
+small      60 (1 s)     192x144   60     jpg     the main job, tests, quick presets
+full       whole clip   640x480   60     jpg     benchmarks (generated on demand, minutes)
+v1 small   10           320x240   60     png     ``builtin-v1`` / ``cmu-v1`` only
+v1 full    120          640x480   60     jpg     ``builtin-v1`` / ``cmu-v1`` only
+=========  ===========  ========  =====  ======  =============================================
+
+**Windows** (version 2). Each sequence is the stretch of its clip where the action happens: the
+window of maximal joint motion energy (mean squared speed of the subject's 15 virtual joints,
+root translation included), S1 first, then S2 and S3 each at least half a window away from the
+starts already chosen where the clip allows (:mod:`mocap_gym.datasets.motion.windows`). The full
+variant takes the whole clip (the walk: the longest stretch that fits the capture area). A walk
+is turned to run along the capture square's diagonal and centred; its root stays within
+``|x|, |y| <= 1 m``; the other actions are centred on the origin. Version 1 used fixed fractions
+of the clip (S1 at 15 %, S2 at 50 %, S3 at 85 % of the slack).
+
+**Mask noise.** ``@NOISE`` picks a level of :mod:`mocap_gym.datasets.synthetic.noise`: ``exact``,
+``lab`` (the default of version 2), ``bgsub-v1`` (the default of version 1), ``harsh``. The
+sensor noise and the motion are the same at every level; only the segmentation differs.
 
 **Cache.** :func:`get_sequence` generates a sequence on first use into the cache folder
 (``cache_dir``, else ``$MOCAP_GYM_CACHE``, else ``~/.cache/mocap_gym``) as
-``SUITE/SEQUENCE-KEY/``, where ``KEY`` hashes everything that shapes the data (suite version,
-recording version, variant, scene, sensor and segmentation parameters, the motion: for builtin
-the ground-truth poses themselves, for cmu the BVH file's SHA-256), so any change regenerates
-instead of serving stale data. Generation is safe under concurrency: a per-sequence file lock
-(``fcntl``, where available) serialises generators, each writes to a private temporary folder
-and publishes it with one atomic rename, so a reader sees a complete sequence or none.
+``SUITE[@NOISE]/SEQUENCE-KEY/`` (the family's versioned name), where ``KEY`` hashes everything
+that shapes the data (the suite family and its version, recording version, variant, noise level,
+scene, sensor and segmentation parameters, the motion: the ground-truth poses themselves, and for
+cmu the BVH file's SHA-256), so any change regenerates instead of serving stale data. Generation
+is safe under concurrency: a per-sequence file lock (``fcntl``, where available) serialises
+generators, each writes to a private temporary folder and publishes it with one atomic rename,
+so a reader sees a complete sequence or none.
 
 Ground truth (poses, markers, initial pose = frame 0's ground truth) is numpy arithmetic on
 fixed inputs: the same on every machine up to floating-point rounding of the platform's math
 library. Images and masks go through the GL rasteriser (Mesa llvmpipe, a GPU driver) and may
 differ in a few boundary pixels between machines. On one machine the masks have been identical
-from run to run (serial or ``workers`` > 1: all 4,320 mask images of ``builtin-full``), while
+from run to run (serial or ``workers`` > 1: all 4,320 mask images of ``builtin-v1-full``), while
 the JPEG images of the full variant differed in about 2e-5 of their values, by at most 6 levels.
 """
 
@@ -68,24 +85,31 @@ from typing import Any
 import numpy as np
 
 from mocap_gym.datasets.sequence import Sequence
+from mocap_gym.datasets.synthetic.noise import MaskNoise, get_noise, noise_names
 
 __all__ = [
     "ACTIONS",
+    "ALIASES",
     "CMU_CLIPS",
+    "FAMILIES",
     "SUBJECT_NAMES",
     "SUITE_VERSION",
     "VARIANTS",
+    "Family",
+    "SequenceName",
     "Variant",
     "cache_root",
     "generate_suite",
     "get_sequence",
+    "parse_name",
     "sequence_motion",
     "sequence_names",
     "split_name",
     "suite_names",
 ]
 
-#: Bump when a suite definition changes its data (invalidates every cached sequence).
+#: Bump when the suites' code changes every suite's data (invalidates every cached sequence);
+#: a change of one family bumps that family's ``version`` into a new family instead.
 SUITE_VERSION = 1
 SUBJECT_NAMES: tuple[str, ...] = ("S1", "S2", "S3")
 ACTIONS: tuple[str, ...] = ("walking", "gesturing", "boxing")
@@ -95,23 +119,22 @@ CMU_CLIPS: dict[str, str] = {
     "gesturing": "111_37.bvh",
     "boxing": "80_10.bvh",
 }
-MOTION_SOURCES: tuple[str, ...] = ("builtin", "cmu")
-#: Where in the available motion each subject's stretch starts (fraction of the slack).
+#: Where in the available motion each subject's stretch starts (version 1: fraction of slack).
 _SUBJECT_START = {"S1": 0.15, "S2": 0.5, "S3": 0.85}
 #: Procedural walking path radius (mm): root within 0.9 m, the body within about 1.2 m.
 _WALK_RADIUS_MM = 900.0
 #: Seconds of procedural motion each subject's stretch is chosen from.
 _BUILTIN_SPAN_S = {"walking": 3.0, "gesturing": 4.0, "boxing": 2.4}
-#: Half side of the square the CMU walk's root must stay in (mm).
+#: Half side of the square the walk's root must stay in (mm).
 _AREA_MM = 1000.0
 
 
 @dataclass(frozen=True)
 class Variant:
-    """Size of a suite's sequences."""
+    """Size of a suite's sequences (``n_frames`` None: as long as the motion allows)."""
 
     name: str
-    n_frames: int
+    n_frames: int | None
     width: int
     height: int
     fps: float = 60.0
@@ -119,15 +142,104 @@ class Variant:
     background_frames: int = 12
 
 
-VARIANTS: dict[str, Variant] = {
+V1_VARIANTS: dict[str, Variant] = {
     "small": Variant("small", 10, 320, 240, images="png"),
     "full": Variant("full", 120, 640, 480, images="jpg"),
 }
+#: The current variants (version 2).
+VARIANTS: dict[str, Variant] = {
+    "small": Variant("small", 60, 192, 144, images="jpg"),
+    "full": Variant("full", None, 640, 480, images="jpg"),
+}
+
+
+@dataclass(frozen=True)
+class Family:
+    """A versioned suite definition: where the motion comes from and how it is cut."""
+
+    name: str  #: versioned name, e.g. "builtin-v2"
+    base: str  #: the name without its version, e.g. "builtin"
+    version: int
+    motion: str  #: "asset" (shipped CMU), "procedural" or "cmu" (user's BVH folder)
+    windows: str  #: "energy" (maximal motion energy) or "fractions" (version 1)
+    default_noise: str
+    variants: dict[str, Variant]
+    #: Seeds derive from ``seed_name/SEQUENCE`` (version 1 keeps its original seeds).
+    seed_name: str
+
+
+FAMILIES: dict[str, Family] = {
+    "builtin-v2": Family(
+        "builtin-v2", "builtin", 2, "asset", "energy", "lab", VARIANTS, "builtin-v2"
+    ),
+    "procedural-v2": Family(
+        "procedural-v2", "procedural", 2, "procedural", "energy", "lab", VARIANTS, "procedural-v2"
+    ),
+    "cmu-v2": Family("cmu-v2", "cmu", 2, "cmu", "energy", "lab", VARIANTS, "cmu-v2"),
+    "builtin-v1": Family(
+        "builtin-v1", "builtin", 1, "procedural", "fractions", "bgsub-v1", V1_VARIANTS, "builtin"
+    ),
+    "cmu-v1": Family("cmu-v1", "cmu", 1, "cmu", "fractions", "bgsub-v1", V1_VARIANTS, "cmu"),
+}
+#: Unversioned family names → their current version.
+ALIASES: dict[str, str] = {"builtin": "builtin-v2", "procedural": "procedural-v2", "cmu": "cmu-v2"}
+
+
+@dataclass(frozen=True)
+class SequenceName:
+    """A parsed ``SUITE[@NOISE]/SUBJECT_ACTION`` (:func:`parse_name`)."""
+
+    family: Family
+    variant: Variant
+    noise: MaskNoise
+    subject: str
+    action: str
+
+    @property
+    def suite(self) -> str:
+        """The canonical suite: versioned family, variant, and ``@noise`` unless the default."""
+        at = "" if self.noise.name == self.family.default_noise else f"@{self.noise.name}"
+        return f"{self.family.name}-{self.variant.name}{at}"
+
+    @property
+    def canonical(self) -> str:
+        return f"{self.suite}/{self.subject}_{self.action}"
+
+    @property
+    def seed(self) -> int:
+        """A fixed per-sequence seed (CRC-32 of the name without variant and noise: small and
+        full of one sequence, and its noise levels, share their noise stream)."""
+        return zlib.crc32(f"{self.family.seed_name}/{self.subject}_{self.action}".encode())
 
 
 def suite_names() -> list[str]:
-    """All suite names: ``builtin-small``, ``builtin-full``, ``cmu-small``, ``cmu-full``."""
-    return [f"{m}-{v}" for m in MOTION_SOURCES for v in VARIANTS]
+    """All suite names without a noise level: the current ones (``builtin-small``,
+    ``builtin-full``, ``procedural-…``, ``cmu-…``), then the versioned ones (``builtin-v2-small``,
+    …, ``builtin-v1-small``, ``cmu-v1-full``). Append ``@LEVEL`` for another mask noise."""
+    out = [f"{a}-{v}" for a, fam in ALIASES.items() for v in FAMILIES[fam].variants]
+    out += [f"{f}-{v}" for f, fam in FAMILIES.items() for v in fam.variants]
+    return out
+
+
+def _parse_suite(suite: str) -> tuple[Family, Variant, MaskNoise]:
+    if not isinstance(suite, str):
+        raise ValueError(f"a suite name is a string, got {suite!r}")
+    base, at, noise = suite.partition("@")
+    if base not in suite_names():
+        close = difflib.get_close_matches(base, suite_names(), n=3, cutoff=0.5)
+        hint = f"; did you mean {', '.join(map(repr, close))}?" if close else ""
+        families = [*ALIASES, *FAMILIES]
+        variants = sorted({v for f in FAMILIES.values() for v in f.variants}, reverse=True)
+        raise ValueError(
+            f"unknown suite {base!r}; expected one of {suite_names()}: FAMILY-VARIANT with "
+            f"FAMILY in {families}, VARIANT in {variants}, optionally @NOISE with NOISE in "
+            f"{noise_names()}{hint}"
+        )
+    fam_name, _, variant = base.rpartition("-")
+    family = FAMILIES[ALIASES.get(fam_name, fam_name)]
+    if at and not noise:
+        raise ValueError(f"suite {suite!r}: '@' must be followed by a noise level {noise_names()}")
+    return family, family.variants[variant], get_noise(noise if at else family.default_noise)
 
 
 def sequence_names(suite: str) -> list[str]:
@@ -136,32 +248,32 @@ def sequence_names(suite: str) -> list[str]:
     return [f"{suite}/{s}_{a}" for s in SUBJECT_NAMES for a in ACTIONS]
 
 
-def _all_names() -> list[str]:
-    return [n for s in suite_names() for n in sequence_names(s)]
-
-
-def _parse_suite(suite: str) -> tuple[str, Variant]:
-    if suite not in suite_names():
-        close = difflib.get_close_matches(str(suite), suite_names(), n=3, cutoff=0.5)
-        hint = f"; did you mean {', '.join(map(repr, close))}?" if close else ""
-        raise ValueError(f"unknown suite {suite!r}; expected one of {suite_names()}{hint}")
-    source, variant = suite.split("-", 1)
-    return source, VARIANTS[variant]
+def parse_name(name: str) -> SequenceName:
+    """``"builtin-small@exact/S2_boxing"`` → :class:`SequenceName`; ValueError (listing the valid
+    suites, variants, noise levels, subjects and actions) if any part is unknown."""
+    if not isinstance(name, str) or name.count("/") != 1:
+        raise ValueError(
+            f"unknown sequence {name!r}; names are SUITE[@NOISE]/SUBJECT_ACTION with SUITE in "
+            f"{suite_names()}"
+        )
+    suite, seq = name.split("/")
+    family, variant, noise = _parse_suite(suite)
+    subject, _, action = seq.partition("_")
+    if subject not in SUBJECT_NAMES or action not in ACTIONS:
+        known = [f"{s}_{a}" for s in SUBJECT_NAMES for a in ACTIONS]
+        close = difflib.get_close_matches(seq, known, n=3, cutoff=0.6)
+        hint = f"; did you mean {', '.join(repr(f'{suite}/{c}') for c in close)}?" if close else ""
+        raise ValueError(
+            f"unknown sequence {name!r}; names are SUITE/SUBJECT_ACTION with SUBJECT in "
+            f"{list(SUBJECT_NAMES)}, ACTION in {list(ACTIONS)}{hint}"
+        )
+    return SequenceName(family, variant, noise, subject, action)
 
 
 def split_name(name: str) -> tuple[str, str, str, Variant]:
-    """``"cmu-small/S2_boxing"`` → (motion source, subject, action, variant); ValueError if unknown."""
-    if not isinstance(name, str) or name not in _all_names():
-        close = difflib.get_close_matches(str(name), _all_names(), n=3, cutoff=0.6)
-        hint = f"; did you mean {', '.join(map(repr, close))}?" if close else ""
-        raise ValueError(
-            f"unknown sequence {name!r}; names are SUITE/SUBJECT_ACTION with SUITE in "
-            f"{suite_names()}, SUBJECT in {list(SUBJECT_NAMES)}, ACTION in {list(ACTIONS)}{hint}"
-        )
-    suite, seq = name.split("/")
-    source, variant = _parse_suite(suite)
-    subject, action = seq.split("_", 1)
-    return source, subject, action, variant
+    """``"cmu-small/S2_boxing"`` → (family without version, subject, action, variant)."""
+    n = parse_name(name)
+    return n.family.base, n.subject, n.action, n.variant
 
 
 def cache_root(cache_dir: str | os.PathLike[str] | None = None) -> Path:
@@ -174,13 +286,6 @@ def cache_root(cache_dir: str | os.PathLike[str] | None = None) -> Path:
     return Path.home() / ".cache" / "mocap_gym"
 
 
-def _seed(name: str) -> int:
-    """A fixed per-sequence seed (CRC-32 of the name without the variant: small and full of one
-    sequence share their noise stream and motion variations)."""
-    suite, seq = name.split("/")
-    return zlib.crc32(f"{suite.split('-')[0]}/{seq}".encode())
-
-
 # ----------------------------------------------------------------------------------- motion
 def _motions_dir(motions_dir: str | os.PathLike[str] | None) -> Path:
     if motions_dir is None:
@@ -189,7 +294,7 @@ def _motions_dir(motions_dir: str | os.PathLike[str] | None) -> Path:
             raise ValueError(
                 "the cmu suites are built from CMU BVH clips: pass motions_dir=FOLDER (or set "
                 f"$MOCAP_GYM_MOTIONS) holding {', '.join(CMU_CLIPS.values())} (our CI uses "
-                "../shared/motions)"
+                "../shared/motions); the builtin suites ship the same motion"
             )
         motions_dir = env
     return Path(motions_dir)
@@ -215,17 +320,15 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def _window(n_avail: int, n: int, subject: str) -> slice:
+def _fraction_window(n_avail: int, n: int, subject: str) -> slice:
     if n_avail < n:
         raise ValueError(f"the motion has {n_avail} frames, the sequence needs {n}")
     start = round(_SUBJECT_START[subject] * (n_avail - n))
     return slice(start, start + n)
 
 
-def _place_walk(poses: np.ndarray, n: int, subject: str) -> tuple[np.ndarray, int]:
-    """A CMU walk turned onto the capture square's diagonal, centred, and cut to fit it.
-
-    Returns the poses (n' <= n frames) and n'."""
+def _to_diagonal(poses: np.ndarray) -> np.ndarray:
+    """A walk turned about the vertical so that it runs along the capture square's diagonal."""
     from mocap_gym.body.skeleton import euler_zyx, matrix_to_euler_zyx
 
     p = poses.copy()
@@ -235,18 +338,96 @@ def _place_walk(poses: np.ndarray, n: int, subject: str) -> tuple[np.ndarray, in
     rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     p[:, :3] = p[:, :3] @ rz.T
     p[:, 3:6] = matrix_to_euler_zyx(rz[None] @ euler_zyx(p[:, 3:6]))
-    # the longest window (<= n frames) whose root stays within the square once centred
-    n_fit = min(n, len(p))
-    while n_fit > 1:
-        w = p[_window(len(p), n_fit, subject)]
-        lo, hi = w[:, :2].min(0), w[:, :2].max(0)
-        if np.all(hi - lo <= 2 * _AREA_MM):
-            break
-        n_fit -= 1
-    w = p[_window(len(p), n_fit, subject)].copy()
+    return p
+
+
+def _centred(w: np.ndarray) -> np.ndarray:
+    w = w.copy()
     lo, hi = w[:, :2].min(0), w[:, :2].max(0)
     w[:, :2] -= (lo + hi) / 2
-    return w, n_fit
+    return w
+
+
+def _fits(w: np.ndarray) -> bool:
+    return bool(np.all(w[:, :2].max(0) - w[:, :2].min(0) <= 2 * _AREA_MM))
+
+
+def _place_walk_v1(poses: np.ndarray, n: int, subject: str) -> tuple[np.ndarray, int]:
+    """Version 1: a CMU walk on the diagonal, cut (from n frames down) to fit the square."""
+    p = _to_diagonal(poses)
+    n_fit = min(n, len(p))
+    while n_fit > 1 and not _fits(p[_fraction_window(len(p), n_fit, subject)]):
+        n_fit -= 1
+    return _centred(p[_fraction_window(len(p), n_fit, subject)]), n_fit
+
+
+def _energy_windows(name: SequenceName, motions: dict[str, np.ndarray]) -> dict[str, slice]:
+    """Version 2: every subject's window of maximal motion energy (module docstring, *Windows*).
+
+    ``motions``: every subject's clip of the action (full poses, mm / rad). Windows are chosen in
+    the order S1, S2, S3, each from that subject's own energy, later ones away from earlier
+    starts. The full variant's walk: the longest n whose three windows fit the capture square.
+    """
+    from mocap_gym.body.mesh import load_body
+    from mocap_gym.datasets.motion.windows import motion_energy, next_window
+
+    energy = {s: motion_energy(load_body(s).markers(m)) for s, m in motions.items()}
+    T = min(len(m) for m in motions.values())
+    n = name.variant.n_frames or T
+    if n > T:
+        raise ValueError(f"{name.canonical}: the motion has {T} frames, the sequence needs {n}")
+    while True:
+        chosen: list[int] = []
+        for s in SUBJECT_NAMES:
+            chosen.append(next_window(energy[s], n, chosen))
+        out = {s: slice(c, c + n) for s, c in zip(SUBJECT_NAMES, chosen, strict=True)}
+        walk = name.action == "walking" and name.family.motion != "procedural"
+        if not walk or n <= 2 or all(_fits(_to_diagonal(motions[s][w])) for s, w in out.items()):
+            return out
+        if name.variant.n_frames is not None:
+            raise ValueError(f"{name.canonical}: {n} frames of this walk leave the capture area")
+        n -= 1
+
+
+def _raw_motion(name: SequenceName, subject: str, motions_dir) -> tuple[np.ndarray, dict]:
+    """The whole clip of ``name``'s action performed by ``subject`` (full poses) + description."""
+    from mocap_gym.body.mesh import load_body
+
+    fam, variant = name.family, name.variant
+    if fam.motion == "asset":
+        from mocap_gym.datasets.motion.cmu_asset import ASSET_VERSION, asset_meta, load_cmu_motion
+
+        poses = load_cmu_motion(subject, name.action)
+        clip = asset_meta()["clips"][name.action]
+        return poses, {
+            "source": f"cmu:{clip['file']}",
+            "sha256": clip["sha256"],
+            "asset_version": ASSET_VERSION,
+        }
+    if fam.motion == "procedural":
+        from mocap_gym.datasets.motion import procedural_motion
+
+        sub = SequenceName(fam, variant, name.noise, subject, name.action)
+        n = variant.n_frames or 0
+        span = max(n, round(_BUILTIN_SPAN_S[name.action] * variant.fps))
+        kw: dict[str, Any] = {"rng": np.random.default_rng(sub.seed)}
+        if name.action == "walking":
+            kw.update(radius_mm=_WALK_RADIUS_MM)
+        motion = procedural_motion(name.action, load_body(subject), span, variant.fps, **kw)
+        params = {k: v for k, v in kw.items() if k != "rng"}
+        return np.array(motion.poses), {"source": motion.source, "params": params}
+    from mocap_gym.datasets.motion import load_motion
+
+    path = _cmu_file(_motions_dir(motions_dir), name.action)
+    motion = load_motion(path, load_body(subject), fps=variant.fps)
+    return np.asarray(motion.poses), {
+        "source": f"cmu:{path.name}",
+        "sha256": _sha256(path),
+        "resampled_fps": variant.fps,
+        "retarget": {
+            k: v for k, v in motion.meta.items() if isinstance(v, (int, float, bool, str))
+        },
+    }
 
 
 def sequence_motion(
@@ -256,62 +437,58 @@ def sequence_motion(
 
     Pure numpy on fixed inputs (no GL): identical on every machine up to floating-point rounding.
     """
-    from mocap_gym.body.mesh import load_body
-    from mocap_gym.datasets.motion import load_motion, procedural_motion
-
-    source, subject, action, variant = split_name(name)
-    body = load_body(subject)
-    n = variant.n_frames
-    if source == "builtin":
-        span = max(n, round(_BUILTIN_SPAN_S[action] * variant.fps))
-        kw: dict[str, Any] = {"rng": np.random.default_rng(_seed(name))}
-        if action == "walking":
-            kw.update(radius_mm=_WALK_RADIUS_MM)
-        motion = procedural_motion(action, body, span, variant.fps, **kw)
-        window = _window(span, n, subject)
-        poses = np.array(motion.poses[window])
-        desc = {
-            "source": motion.source,
-            "params": {k: v for k, v in kw.items() if k != "rng"},
-            "frames": [window.start, window.stop],
-        }
-        return poses, desc
-    folder = _motions_dir(motions_dir)
-    path = _cmu_file(folder, action)
-    motion = load_motion(path, body, fps=variant.fps)
-    if action == "walking":
-        poses, n_fit = _place_walk(np.asarray(motion.poses), n, subject)
+    n = parse_name(name)
+    if n.family.windows == "fractions":
+        return _motion_v1(n, motions_dir)
+    if n.family.motion == "procedural":  # one subject's own motion: windows need every subject's
+        motions = {s: _raw_motion(n, s, motions_dir)[0] for s in SUBJECT_NAMES}
+        desc = _raw_motion(n, n.subject, motions_dir)[1]
     else:
-        window = _window(len(motion.poses), n, subject)
-        poses = np.array(motion.poses[window])
+        motions, descs = {}, {}
+        for s in SUBJECT_NAMES:
+            motions[s], descs[s] = _raw_motion(n, s, motions_dir)
+        desc = descs[n.subject]
+    window = _energy_windows(n, motions)[n.subject]
+    poses = motions[n.subject][window]
+    if n.action == "walking" and n.family.motion != "procedural":
+        poses = _to_diagonal(poses)
+    if n.family.motion != "procedural":
+        poses = _centred(poses)
+    desc = {**desc, "frames": [window.start, window.stop], "window": "maximal motion energy"}
+    return np.ascontiguousarray(poses), desc
+
+
+def _motion_v1(n: SequenceName, motions_dir) -> tuple[np.ndarray, dict]:
+    """Version 1's motion, unchanged (fixed fractions of the clip)."""
+    frames = n.variant.n_frames
+    assert frames is not None  # version 1 variants have fixed lengths
+    if n.family.motion == "procedural":
+        poses, desc = _raw_motion(n, n.subject, motions_dir)
+        window = _fraction_window(len(poses), frames, n.subject)
+        return np.array(poses[window]), {**desc, "frames": [window.start, window.stop]}
+    poses, desc = _raw_motion(n, n.subject, motions_dir)
+    if n.action == "walking":
+        poses, n_fit = _place_walk_v1(poses, frames, n.subject)
+    else:
+        poses = np.array(poses[_fraction_window(len(poses), frames, n.subject)])
         poses[:, :2] -= poses[:, :2].mean(0)  # centred on the origin
-        n_fit = n
-    desc = {
-        "source": f"cmu:{path.name}",
-        "sha256": _sha256(path),
-        "resampled_fps": variant.fps,
-        "n_frames": n_fit,
-        "retarget": {
-            k: v for k, v in motion.meta.items() if isinstance(v, (int, float, bool, str))
-        },
-    }
-    return poses, desc
+        n_fit = frames
+    return poses, {**desc, "n_frames": n_fit}
 
 
 # ----------------------------------------------------------------------------------- cache
-def _recording_params(variant: Variant) -> dict:
+def _recording_params(n: SequenceName) -> dict:
     from mocap_gym.datasets.formats.disk import VERSION
-    from mocap_gym.datasets.synthetic.background import BackgroundModel
-    from mocap_gym.datasets.synthetic.recording import RECORDING_VERSION, SensorModel
+    from mocap_gym.datasets.synthetic.recording import RECORDING_VERSION
 
-    bg = BackgroundModel()
     return {
         "suite_version": SUITE_VERSION,
+        "family": n.family.name,
+        "family_version": n.family.version,
         "recording_version": RECORDING_VERSION,
         "format_version": VERSION,
-        "variant": asdict(variant),
-        "sensor": asdict(SensorModel()),
-        "background_model": {k: getattr(bg, k) for k in bg.__dataclass_fields__},
+        "variant": asdict(n.variant),
+        "noise": n.noise.params(),
         "rig": "default",
     }
 
@@ -323,22 +500,15 @@ def _scene_fingerprint() -> str:
     return make_scene(0).fingerprint()
 
 
-def _key(name: str, poses: np.ndarray | None, desc: dict, variant: Variant) -> str:
+def _key(n: SequenceName, poses: np.ndarray | None, desc: dict) -> str:
     h = hashlib.sha256()
-    h.update(name.encode())
-    h.update(json.dumps(_recording_params(variant), sort_keys=True).encode())
+    h.update(n.canonical.encode())
+    h.update(json.dumps(_recording_params(n), sort_keys=True).encode())
     h.update(_scene_fingerprint().encode())
     h.update(json.dumps(desc, sort_keys=True, default=str).encode())
     if poses is not None:
         h.update(np.round(poses, 6).tobytes())
     return h.hexdigest()[:12]
-
-
-def _cmu_desc_for_key(name: str, motions_dir: str | os.PathLike[str] | None) -> dict:
-    """What identifies a cmu sequence without retargeting it (cheap): the clip's SHA-256."""
-    _, _, action, _ = split_name(name)
-    path = _cmu_file(_motions_dir(motions_dir), action)
-    return {"source": f"cmu:{path.name}", "sha256": _sha256(path)}
 
 
 @contextlib.contextmanager
@@ -360,15 +530,15 @@ def _file_lock(path: Path):
 
 
 def _cached_path(name: str, cache_dir, motions_dir) -> tuple[Path, np.ndarray | None, dict | None]:
-    source, _, _, variant = split_name(name)
-    if source == "builtin":
-        poses, desc = sequence_motion(name)
-        key = _key(name, poses, desc, variant)
-    else:
+    n = parse_name(name)
+    if n.family.motion == "cmu":  # what identifies it without retargeting (cheap): the SHA-256
+        path = _cmu_file(_motions_dir(motions_dir), n.action)
         poses, desc = None, None
-        key = _key(name, None, _cmu_desc_for_key(name, motions_dir), variant)
-    suite, seq = name.split("/")
-    return cache_root(cache_dir) / suite / f"{seq}-{key}", poses, desc
+        key = _key(n, None, {"source": f"cmu:{path.name}", "sha256": _sha256(path)})
+    else:
+        poses, desc = sequence_motion(name)
+        key = _key(n, poses, desc)
+    return cache_root(cache_dir) / n.suite / f"{n.subject}_{n.action}-{key}", poses, desc
 
 
 def get_sequence(
@@ -379,14 +549,15 @@ def get_sequence(
     progress: bool = False,
     renderer: Any = None,
 ) -> Sequence:
-    """The suite sequence ``name`` (e.g. ``"builtin-small/S1_walking"``), lazily read from the
-    cache; generated there first if missing (see the module docstring).
+    """The suite sequence ``name`` (e.g. ``"builtin-small/S1_walking"``,
+    ``"builtin-small@exact/S1_walking"``), lazily read from the cache; generated there first if
+    missing (see the module docstring).
 
     ``motions_dir``: the folder of CMU clips for ``cmu-*`` suites (else ``$MOCAP_GYM_MOTIONS``).
-    ``renderer``: a :class:`~mocap_gym.datasets.scene.SceneRenderer` for the default rig at the
-    variant's size and the default scene, to share across calls (:func:`generate_suite` does).
-    Raises ValueError for an unknown name (with close matches) and FileNotFoundError for a
-    missing motion file.
+    ``renderer``: a :class:`~mocap_gym.datasets.synthetic.scene.SceneRenderer` for the default
+    rig at the variant's size and the default scene, to share across calls
+    (:func:`generate_suite` does). Raises ValueError for an unknown suite, variant, noise level
+    or sequence (listing the valid ones) and FileNotFoundError for a missing motion file.
     """
     from mocap_gym.datasets.formats.disk import load_sequence
 
@@ -418,16 +589,19 @@ def _record(name, poses, desc, out: Path, *, progress: bool, renderer: Any) -> N
     from mocap_gym.datasets.synthetic.recording import record
     from mocap_gym.datasets.synthetic.scene import make_scene
 
-    _, subject, action, variant = split_name(name)
-    rig = default_rig(variant.width, variant.height)
+    n = parse_name(name)
+    v = n.variant
+    rig = default_rig(v.width, v.height)
     scene = make_scene(0) if renderer is None else renderer.scene
     record(
-        poses, subject, rig, scene, seed=_seed(name), out=out, fps=variant.fps, name=name,
-        images=variant.images, background_frames=variant.background_frames, renderer=renderer,
-        progress=progress,
+        poses, n.subject, rig, scene, seed=n.seed, out=out, fps=v.fps, name=n.canonical,
+        images=v.images, background_frames=v.background_frames, renderer=renderer,
+        progress=progress, ideal_masks=n.noise.ideal, sensor=n.noise.sensor,
+        background=n.noise.background_model(),
         metadata={
-            "suite": name.split("/")[0], "subject_name": subject, "action": action,
-            "motion": desc, "suite_params": _recording_params(variant),
+            "suite": n.suite, "family": n.family.name, "noise": n.noise.name,
+            "subject_name": n.subject, "action": n.action, "motion": desc,
+            "suite_params": _recording_params(n),
         },
     )  # fmt: skip
 
@@ -456,11 +630,11 @@ def generate_suite(
     from mocap_gym.cameras.default import default_rig
     from mocap_gym.datasets.synthetic.scene import SceneRenderer, make_scene
 
-    if int(workers) < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers!r}")
     names = sequence_names(suite)
-    _, variant = _parse_suite(suite)
-    if suite.startswith("cmu"):
+    family, variant, _ = _parse_suite(suite)
+    if family.motion == "cmu":
         for a in ACTIONS:  # fail before rendering anything
             _cmu_file(_motions_dir(motions_dir), a)
     todo = [

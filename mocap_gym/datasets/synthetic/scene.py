@@ -582,9 +582,13 @@ class SceneRenderer(SharedContextUser):
         faces = np.asarray(faces, dtype=np.int64)
         tri = vertices[faces]
         fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        vn = np.zeros_like(vertices)
-        for k in range(3):  # area-weighted vertex normals
-            np.add.at(vn, faces[:, k], fn)
+        # area-weighted vertex normals: one sequential sum per coordinate over the corners in
+        # (corner, face) order, the order (and hence the rounding) of np.add.at over k = 0, 1, 2
+        idx = faces.T.ravel()
+        w = np.tile(fn, (3, 1))
+        vn = np.stack(
+            [np.bincount(idx, w[:, d], minlength=len(vertices)) for d in range(3)], axis=1
+        )
         vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
         prim = pyrender.Primitive(
             positions=vertices.astype(np.float32), normals=vn.astype(np.float32),
