@@ -100,6 +100,17 @@ def test_show_bad_arguments(tiny, tmp_path, capsys):
                "--poses", str(tmp_path / "p.npy")])  # fmt: skip
     assert rc == 2 and "2 poses" in capsys.readouterr().err
     assert main(["info", str(tmp_path / "nothing")]) == 2
+    assert "no such sequence folder" in capsys.readouterr().err
+    out = str(tmp_path / "x.png")
+    for bad, expect in (
+        (["--cameras", ",,"], "--cameras must name at least one camera"),
+        (["--cameras", "BW9"], "not in the sequence's cameras"),
+        (["--fps", "0"], "--fps must be a positive frame rate"),
+        (["--fps", "nan"], "--fps must be a positive frame rate"),
+    ):
+        assert main(["show", str(path), "--out", out, *bad]) == 2
+        err = capsys.readouterr().err
+        assert expect in err and len(err.strip().splitlines()) == 1  # one line, no traceback
     with pytest.raises(ValueError, match="0 <= A < B <= 4"):
         parse_frames("3:9", 4)
 

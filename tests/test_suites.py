@@ -306,6 +306,22 @@ def test_cli_generate_reuses_the_cache(cache, tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1
 
 
+def test_cli_info_shows_mask_quality(cache, monkeypatch, capsys):
+    from mocap_gym.datasets.cli import main
+
+    root, seq = cache
+    monkeypatch.setenv("MOCAP_GYM_CACHE", str(root))
+    assert main(["info", seq.name]) == 0
+    out = capsys.readouterr().out
+    assert "IoU mean/worst" in out and seq.name in out
+    assert main(["info", seq.name, "--json"]) == 0
+    (row,) = json.loads(capsys.readouterr().out)
+    assert row["frames"] == 10 and 0.7 <= row["iou_min"] <= row["iou_mean"] < 1.0
+    assert row["recall_min"] <= row["recall_mean"] <= 1.0
+    assert main(["info", "builtin-small@loud"]) == 2
+    assert "expected one of ['exact'" in capsys.readouterr().err
+
+
 def test_cli_custom_sequence(tmp_path):
     """A motion file, a rig file and a subject → a sequence (tiny: 2 frames, 160x120)."""
     _gl_or_skip()

@@ -175,10 +175,17 @@ def cmd_info(args: argparse.Namespace) -> int:
     if not Path(what).exists():
         from mocap_gym.datasets.suites import parse_name, sequence_names
 
-        if "/" in what:
-            parse_name(what)
-            return _quality_table([what], args.json)
-        return _quality_table(sequence_names(what), args.json)
+        try:
+            if "/" in what:
+                parse_name(what)  # raises for an unknown name, listing the valid parts
+                names = [what]
+            else:
+                names = sequence_names(what)
+        except ValueError as exc:
+            raise ValueError(
+                f"{what}: no such sequence folder, nor a suite or suite sequence ({exc})"
+            ) from None
+        return _quality_table(names, args.json)
     summary = info(what)
     if args.json:
         print(json.dumps(summary, indent=2))
