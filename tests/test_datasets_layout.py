@@ -29,3 +29,21 @@ def test_one_sequence_resolver():
     assert grid.load_sequence is resolver.load_source
     assert grid.registered_sequences is resolver.registered_sequences
     assert grid.unregister_sequence is resolver.unregister_sequence
+
+
+def test_the_scene_renderer_lives_with_the_gl_code():
+    import subprocess
+    import sys
+
+    from mocap_gym.datasets.synthetic import scene
+    from mocap_gym.rendering import scene_gl
+
+    assert scene.SceneRenderer is scene_gl.SceneRenderer
+    assert scene.Background is scene_gl.Background
+    # the rendering floor does not reach up into datasets
+    code = (
+        "import sys, mocap_gym.rendering.scene_gl; "
+        "print(any(m.startswith('mocap_gym.datasets') for m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

@@ -22,7 +22,8 @@ from mocap_gym.datasets.synthetic.recording import (
     mask_quality,
     record,
 )
-from mocap_gym.datasets.synthetic.scene import Box, SceneRenderer, make_scene
+from mocap_gym.datasets.synthetic.scene import Box, make_scene
+from mocap_gym.rendering.scene_gl import SceneRenderer
 
 W, H = 320, 240
 SUBJECT = "S2"

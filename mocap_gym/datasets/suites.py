@@ -554,7 +554,7 @@ def get_sequence(
     missing (see the module docstring).
 
     ``motions_dir``: the folder of CMU clips for ``cmu-*`` suites (else ``$MOCAP_GYM_MOTIONS``).
-    ``renderer``: a :class:`~mocap_gym.datasets.synthetic.scene.SceneRenderer` for the default
+    ``renderer``: a :class:`~mocap_gym.rendering.scene_gl.SceneRenderer` for the default
     rig at the variant's size and the default scene, to share across calls
     (:func:`generate_suite` does). Raises ValueError for an unknown suite, variant, noise level
     or sequence (listing the valid ones) and FileNotFoundError for a missing motion file.
@@ -628,7 +628,8 @@ def generate_suite(
     differ in a few values, as between any two generations: see the module docstring).
     """
     from mocap_gym.cameras.default import default_rig
-    from mocap_gym.datasets.synthetic.scene import SceneRenderer, make_scene
+    from mocap_gym.datasets.synthetic.scene import make_scene
+    from mocap_gym.rendering.scene_gl import SceneRenderer
 
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers!r}")

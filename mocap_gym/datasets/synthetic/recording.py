@@ -57,12 +57,8 @@ from mocap_gym.body.mesh import SubjectShape, load_body
 from mocap_gym.body.skeleton import check_full_poses
 from mocap_gym.datasets.formats.disk import DiskSequence, SequenceWriter, load_sequence
 from mocap_gym.datasets.synthetic.background import BackgroundModel
-from mocap_gym.datasets.synthetic.scene import (
-    Scene,
-    SceneRenderer,
-    make_scene,
-    subject_vertex_colors,
-)
+from mocap_gym.datasets.synthetic.scene import Scene, make_scene, subject_vertex_colors
+from mocap_gym.rendering.scene_gl import SceneRenderer
 
 __all__ = [
     "RECORDING_VERSION",
