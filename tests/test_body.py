@@ -229,3 +229,31 @@ def test_shipped_asset_rebuilds_from_wheel():
     shipped = _asset()
     for key, value in rebuilt.items():
         np.testing.assert_array_equal(shipped[key], value, err_msg=key)
+
+
+@pytest.mark.parametrize("subject", ["model", "S3"])
+def test_decimated_mesh_is_closed_outward_and_follows_the_subject(subject):
+    """The fast "skinned" geometry's mesh: closed, outward, on the subject's full mesh."""
+    from scipy.spatial import cKDTree
+
+    from mocap_gym.rendering.fast import mesh_edges
+
+    b = load_body(subject)
+    m = b.lod_mesh
+    assert m.faces.shape == (2000, 3) and len(m.vertices) == m.faces.max() + 1
+    assert mesh_edges(m.faces).shape == (3000, 4)  # closed 2-manifold: E = 3F / 2
+    v = m.vertices[m.faces]
+    volume = np.einsum("fa,fa->f", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6.0
+    full = b.vertices[b.faces]
+    full_volume = np.einsum("fa,fa->f", full[:, 0], np.cross(full[:, 1], full[:, 2])).sum() / 6
+    assert volume == pytest.approx(full_volume, rel=0.03)  # positive: wound outward
+    dist, _ = cKDTree(b.vertices).query(m.vertices)
+    assert dist.max() < 40.0 and np.median(dist) < 15.0  # mm, on the subject's body
+    np.testing.assert_allclose(m.vertices.min(0), b.vertices.min(0), atol=8.0)
+    np.testing.assert_allclose(m.vertices.max(0), b.vertices.max(0), atol=8.0)
+    np.testing.assert_allclose(m.weight_value.sum(1), 1.0, atol=1e-12)
+    assert np.all(m.weight_value >= 0)
+
+
+def test_skin_lod_rest_pose_is_the_rest_mesh(body):
+    np.testing.assert_allclose(body.skin_lod(body.rest_pose()[None])[0], body.lod_mesh.vertices)

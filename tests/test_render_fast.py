@@ -47,8 +47,8 @@ def test_registry(body):
     assert isinstance(make_renderer("fast", default_rig(160, 120), body), FastRenderer)
     with pytest.raises(ValueError, match="available"):
         make_renderer("nope", default_rig(160, 120), body)
-    with pytest.raises(ValueError, match="geometry"):
-        make_renderer("fast", default_rig(160, 120), body, geometry="skinned")
+    with pytest.raises(ValueError, match=r"unknown geometry 'mesh'.*\['parts', 'skinned'\]"):
+        make_renderer("fast", default_rig(160, 120), body, geometry="mesh")
 
 
 def test_exact_hulls_match_reference_pixel_for_pixel(rig, body):

@@ -464,6 +464,26 @@ def test_fast_backend_matches_pyrender(rig, body, poses, parts_masks, record_pro
     assert scores.min() > 0.99
 
 
+def test_fast_skinned_geometry_fidelity(rig, body, poses, skinned_masks, record_property):
+    """The fast backend's "skinned" geometry (decimated mesh) vs pyrender's full skinned mesh.
+
+    Over the rest pose and 11 poses with ±0.5 rad on the 39-DOF rotations, every camera of the
+    default rig: mean IoU >= 0.97 and minimum >= 0.95 (measured 0.982 / 0.976).
+    """
+    from mocap_gym.rendering.fast import FastRenderer
+
+    scores = iou(FastRenderer(rig, body, "skinned").render(poses), skinned_masks)
+    print(
+        f"\nIoU fast skinned vs pyrender skinned: mean {scores.mean():.4f} (per camera "
+        f"{np.round(scores.mean(axis=0), 4).tolist()}), min {scores.min():.4f}, "
+        f"rest pose {scores[0].mean():.4f}"
+    )
+    record_property("iou_fast_skinned_vs_skinned", float(scores.mean()))
+    assert scores.shape == (12, V_DEFAULT)
+    assert scores.mean() >= 0.97
+    assert scores.min() >= 0.95
+
+
 def test_tracking_model_fidelity(parts_masks, skinned_masks, record_property):
     """Reported, loosely bounded: IoU of the rigid tracking model vs the skinned mesh."""
     scores = iou(parts_masks, skinned_masks)

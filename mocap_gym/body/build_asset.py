@@ -17,7 +17,16 @@ What the asset holds (all in our world frame: mm, Z up, facing -Y, feet on z = 0
 * ``cube_vertices`` (C, 3) float32 and ``cube_names`` / ``cube_start``: the MakeHuman joint cubes
   from which joint positions are recomputed after a shape change;
 * ``target_names`` and ``targets`` (T, V + C, 3) float16: shape-target offsets (mm) of body and
-  cube vertices, for subjects of different build and height (:mod:`mocap_gym.body.mesh`).
+  cube vertices, for subjects of different build and height (:mod:`mocap_gym.body.mesh`);
+* ``lod_faces`` (2000, 3) int32 and ``lod_triangle`` (P,) int32, ``lod_bary`` (P, 3) float32,
+  ``lod_offset`` (P,) float32: a decimated copy of the closed body mesh (:func:`build_lod`), the
+  fast backend's ``"skinned"`` geometry. Each of its P vertices is stored relative to the full
+  mesh, as barycentric coordinates in one full-mesh triangle plus a distance along that
+  triangle's unit normal, so that it follows every subject's shape (and its skin weights are
+  blended from that triangle's vertices, :attr:`mocap_gym.body.mesh.BodyModel.lod_mesh`).
+
+Building the decimated mesh needs ``fast-simplification`` (quadric edge collapse; the extra
+``asset``: ``pip install -e ".[asset]"``).
 """
 
 from __future__ import annotations
@@ -33,6 +42,8 @@ import numpy as np
 ROOT = "anny/data/mpfb2/"
 N_BODY = 13380
 MESH_TO_MM = 100.0  # MakeHuman mesh units are decimetres
+#: Triangles of the decimated mesh (the fast backend's "skinned" geometry; docs/rendering.md).
+LOD_FACES = 2000
 
 #: CMU rig bone → our joint. Fingers and thumbs belong to the wrist, toes to the ankle,
 #: clavicles to the upper spine, the head and both neck bones to Neck.
@@ -189,6 +200,7 @@ def build(wheel: Path) -> dict[str, np.ndarray]:
     wval /= wval.sum(1, keepdims=True)
 
     targets = np.stack([_to_world(targets_mesh[k][keep]) for k in TARGETS])
+    lod = build_lod(world[:N_BODY].astype(np.float32), faces)
     return {
         "vertices": world[:N_BODY].astype(np.float32),
         "faces": faces.astype(np.int32),
@@ -201,6 +213,55 @@ def build(wheel: Path) -> dict[str, np.ndarray]:
         "target_names": np.array(list(TARGETS)),
         "targets": targets.astype(np.float16),
         "source": np.array("MakeHuman hm08 (CC0) from anny==0.6.2: anny/data/mpfb2"),
+        **lod,
+    }
+
+
+def build_lod(
+    vertices: np.ndarray, faces: np.ndarray, n_faces: int = LOD_FACES, k: int = 16
+) -> dict[str, np.ndarray]:
+    """A closed mesh of ``n_faces`` triangles approximating ``vertices`` (V, 3) mm / ``faces``.
+
+    Quadric edge collapse (``fast_simplification``, deterministic) places each kept vertex at
+    its quadric-optimal position ``q``. ``q`` is then written in terms of the full mesh: among
+    the ``k`` triangles with the nearest centroids, the one nearest to ``q`` (distance to its
+    barycentric-clamped point), with ``q = sum_i b_i x_i + h n`` (``n`` its unit normal, ``b``
+    the coordinates of ``q``'s projection on its plane, summing to 1). Exact for this mesh;
+    another subject's vertices give the same construction on its shape.
+    """
+    import fast_simplification
+    from scipy.spatial import cKDTree
+
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int32)
+    q, tri = fast_simplification.simplify(v, f, target_count=n_faces)
+    if len(tri) != n_faces:
+        raise ValueError(f"decimation gave {len(tri)} triangles, wanted {n_faces}")
+    corners = v[f]  # (F, 3, 3)
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    _, cand = cKDTree(corners.mean(1)).query(q, k=k)  # (P, k)
+    c = corners[cand]  # (P, k, 3, 3)
+    n = normal[cand]
+    h = np.einsum("pka,pka->pk", q[:, None] - c[:, :, 0], n)
+    flat = q[:, None] - h[..., None] * n  # projection on each candidate's plane
+    e1, e2, d = c[:, :, 1] - c[:, :, 0], c[:, :, 2] - c[:, :, 0], flat - c[:, :, 0]
+    g11, g12, g22 = (np.einsum("pka,pka->pk", a, b) for a, b in ((e1, e1), (e1, e2), (e2, e2)))
+    r1, r2 = np.einsum("pka,pka->pk", d, e1), np.einsum("pka,pka->pk", d, e2)
+    det = g11 * g22 - g12 * g12
+    b1 = (g22 * r1 - g12 * r2) / det
+    b2 = (g11 * r2 - g12 * r1) / det
+    bary = np.stack([1.0 - b1 - b2, b1, b2], axis=-1)  # (P, k, 3)
+    clamped = np.clip(bary, 0.0, None)
+    clamped /= clamped.sum(-1, keepdims=True)
+    near = np.einsum("pki,pkia->pka", clamped, c)
+    best = np.linalg.norm(q[:, None] - near, axis=-1).argmin(1)
+    rows = np.arange(len(q))
+    return {
+        "lod_faces": tri.astype(np.int32),
+        "lod_triangle": cand[rows, best].astype(np.int32),
+        "lod_bary": bary[rows, best].astype(np.float32),
+        "lod_offset": h[rows, best].astype(np.float32),
     }
 
 

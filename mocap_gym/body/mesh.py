@@ -7,7 +7,10 @@ Two views of one body:
 * the **tracking model** (:meth:`BodyModel.parts_model`): 16 rigid parts, each the 3D convex
   hull of the vertices whose largest skin weight is that joint. Rigid convex pieces are what a
   fast silhouette rasteriser can draw; the difference from the skinned mesh is the model/subject
-  mismatch every real tracker faces.
+  mismatch every real tracker faces;
+* the **decimated skinned mesh** (:attr:`BodyModel.lod_mesh`, 1,002 vertices, 2,000 triangles,
+  closed): the same body and skinning with fewer triangles, what the fast backend's
+  ``"skinned"`` geometry draws (docs/rendering.md).
 
 Subjects: the base mesh plus MakeHuman shape targets (linear, weights usually in [0, 1]) and
 an overall scale; joint centres are recomputed from the joint cubes after the shape change.
@@ -131,6 +134,22 @@ class PartsModel:
         ]
 
 
+@dataclass(frozen=True)
+class SkinnedMesh:
+    """A closed triangle mesh skinned like the body: rest ``vertices`` (P, 3) mm, ``faces`` (F, 3)
+    (counter-clockwise seen from outside), ``weight_index`` / ``weight_value`` (P, 4) its skin
+    weights (joints, weights summing to 1)."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    weight_index: np.ndarray
+    weight_value: np.ndarray
+
+
+#: Asset keys of the decimated mesh (written by :func:`mocap_gym.body.build_asset.build_lod`).
+LOD_KEYS = ("lod_faces", "lod_triangle", "lod_bary", "lod_offset")
+
+
 class BodyModel:
     """A subject's body: rest mesh, skeleton, skin weights and markers. Cheap to share.
 
@@ -196,16 +215,18 @@ class BodyModel:
 
     def skin(self, full_poses: np.ndarray) -> np.ndarray:
         """Linear blend skinning: full poses (N, 51) → vertices (N, V, 3) float64 mm."""
-        rot, pos = self.forward(full_poses)
-        # Per joint affine map x -> R x + t with t = p - R rest.
-        t = pos - np.einsum("njab,jb->nja", rot, self.skeleton.rest_joints)
-        out = np.zeros((rot.shape[0], *self.vertices.shape))
-        for k in range(self.weight_index.shape[1]):  # 4 influences, not candidates
-            j, w = self.weight_index[:, k], self.weight_value[:, k]
-            out += w[None, :, None] * (
-                np.einsum("nvab,vb->nva", rot[:, j], self.vertices) + t[:, j]
-            )
-        return out
+        return skin_vertices(
+            *self.forward(full_poses), self.skeleton.rest_joints, self.vertices,
+            self.weight_index, self.weight_value,
+        )  # fmt: skip
+
+    def skin_lod(self, full_poses: np.ndarray) -> np.ndarray:
+        """The decimated mesh (:attr:`lod_mesh`) skinned: (N, 51) → (N, P, 3) float64 mm."""
+        m = self.lod_mesh
+        return skin_vertices(
+            *self.forward(full_poses), self.skeleton.rest_joints, m.vertices, m.weight_index,
+            m.weight_value,
+        )  # fmt: skip
 
     @cached_property
     def parts_model(self) -> PartsModel:
@@ -230,10 +251,80 @@ class BodyModel:
             faces.append(tri.astype(np.int32))
         return PartsModel(tuple(pts), tuple(faces), self.skeleton)
 
+    @cached_property
+    def lod_mesh(self) -> SkinnedMesh:
+        """The decimated skinned mesh of this subject, computed once.
+
+        Each vertex follows the full mesh of this subject: barycentric coordinates in one
+        full-mesh triangle plus a distance along its unit normal (stored in the asset). Its skin
+        weights are the triangle's vertices' weights blended by the barycentric coordinates
+        (clamped to >= 0), the 4 largest kept and renormalised.
+        """
+        a = _asset()
+        missing = [k for k in LOD_KEYS if k not in a]
+        if missing:
+            raise ValueError(
+                f"the body asset has no decimated mesh (missing {missing}); rebuild it with "
+                "`pip download --no-deps anny==0.6.2 -d /tmp/anny` and `python -m "
+                "mocap_gym.body.build_asset /tmp/anny/anny-0.6.2-py3-none-any.whl`"
+            )
+        tri = self.faces[a["lod_triangle"]]  # (P, 3) full-mesh vertex indices
+        bary = a["lod_bary"].astype(np.float64)
+        c = self.vertices[tri]  # (P, 3 corners, 3)
+        normal = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+        normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+        verts = np.einsum("pi,pia->pa", bary, c) + a["lod_offset"][:, None] * normal
+        dense = np.zeros((len(tri), N_JOINTS))
+        w = np.clip(bary, 0.0, None)
+        for i in range(3):
+            for k in range(self.weight_index.shape[1]):
+                v = tri[:, i]
+                np.add.at(
+                    dense,
+                    (np.arange(len(tri)), self.weight_index[v, k]),
+                    w[:, i] * self.weight_value[v, k],
+                )
+        index = np.argsort(-dense, axis=1, kind="stable")[:, :4]
+        value = np.take_along_axis(dense, index, axis=1)
+        value /= value.sum(1, keepdims=True)
+        out = SkinnedMesh(
+            vertices=np.ascontiguousarray(verts),
+            faces=np.ascontiguousarray(a["lod_faces"], dtype=np.int64),
+            weight_index=np.ascontiguousarray(index, dtype=np.int64),
+            weight_value=np.ascontiguousarray(value),
+        )
+        for arr in (out.vertices, out.faces, out.weight_index, out.weight_value):
+            arr.setflags(write=False)
+        return out
+
     def posed_parts(self, full_poses: np.ndarray) -> list[np.ndarray]:
         """Tracking-model hull points per part, (N, P_j, 3) mm, for full poses (N, 51)."""
         poses = check_full_poses(full_poses)
         return self.parts_model.posed_points(*self.forward(poses))
+
+
+def skin_vertices(
+    rotations: np.ndarray,
+    positions: np.ndarray,
+    rest_joints: np.ndarray,
+    vertices: np.ndarray,
+    weight_index: np.ndarray,
+    weight_value: np.ndarray,
+) -> np.ndarray:
+    """Linear blend skinning (N, P, 3) mm of rest ``vertices`` (P, 3) for FK output.
+
+    ``rotations`` (N, J, 3, 3), ``positions`` (N, J, 3) as from :meth:`Skeleton.forward`,
+    ``rest_joints`` (J, 3); ``weight_index`` / ``weight_value`` (P, K): a vertex moves to
+    ``sum_k w_k (R_jk (x - rest_jk) + p_jk)``. The fast backend's compiled skinning
+    (:mod:`mocap_gym.rendering._skinned_kernels`) is tested equal to this.
+    """
+    # Per joint affine map x -> R x + t with t = p - R rest.
+    t = positions - np.einsum("njab,jb->nja", rotations, rest_joints)
+    out = np.zeros((rotations.shape[0], *np.shape(vertices)))
+    for k in range(weight_index.shape[1]):  # 4 influences, not candidates
+        j, w = weight_index[:, k], weight_value[:, k]
+        out += w[None, :, None] * (np.einsum("nvab,vb->nva", rotations[:, j], vertices) + t[:, j])
+    return out
 
 
 @cache

@@ -8,7 +8,9 @@ materialising every mask.
 
 ``geometry`` selects what is drawn: ``"parts"``, the rigid tracking model (per-part convex hulls,
 :attr:`mocap_gym.body.mesh.BodyModel.parts_model`), or ``"skinned"``, the linear-blend-skinned
-MakeHuman mesh. Backends say which they support in ``GEOMETRIES``.
+MakeHuman mesh (the full mesh in the pyrender backend, its 2,000-triangle decimation
+:attr:`mocap_gym.body.mesh.BodyModel.lod_mesh` in the fast backend). Backends say which they
+support in ``GEOMETRIES``; an unknown name is a ``ValueError`` listing them.
 """
 
 from __future__ import annotations
@@ -32,7 +34,8 @@ class SilhouetteRenderer(ABC):
     def __init__(self, rig, body: BodyModel, geometry: str = "parts") -> None:
         if geometry not in self.GEOMETRIES:
             raise ValueError(
-                f"backend {self.name!r} draws geometry {self.GEOMETRIES}, got {geometry!r}"
+                f"unknown geometry {geometry!r} for backend {self.name!r}; valid geometries: "
+                f"{list(self.GEOMETRIES)}"
             )
         self.rig = rig
         self.body = body

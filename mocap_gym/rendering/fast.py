@@ -1,9 +1,19 @@
-"""The fast CPU silhouette backend (``"fast"``, the default): numba scan-line spans of part hulls.
+"""The fast CPU silhouette backend (``"fast"``, the default): numba scan-line spans.
 
-It draws the rigid tracking model (:attr:`mocap_gym.body.mesh.BodyModel.parts_model`, 16 convex
-hulls) and computes the counts the fitness needs (``|M|``, ``|M ∧ F|`` per candidate and
-camera) without materialising a mask. Everything for a batch of N candidates runs in one compiled
-call (:mod:`mocap_gym.rendering._fast_kernels`, single-threaded, ``nogil``):
+Two geometries, by name (:data:`GEOMETRIES`):
+
+* ``"parts"`` (the default): the rigid tracking model
+  (:attr:`mocap_gym.body.mesh.BodyModel.parts_model`, 16 convex hulls), below;
+* ``"skinned"``: the decimated skinned mesh (:attr:`mocap_gym.body.mesh.BodyModel.lod_mesh`,
+  2,000 triangles, linear blend skinning per candidate), rasterised from its contour edges by
+  winding number (:mod:`mocap_gym.rendering._skinned_kernels`). It bends at the joints and keeps
+  the body's concavities, so it is much closer to the full skinned mesh that the pyrender backend
+  draws (IoU ≈ 0.98 against it, ``parts`` ≈ 0.92; docs/rendering.md).
+
+Both compute the counts the fitness needs (``|M|``, ``|M ∧ F|`` per candidate and camera)
+without materialising a mask, with the same coverage rule (below). For ``"parts"`` everything
+for a batch of N candidates runs in one compiled call (:mod:`mocap_gym.rendering._fast_kernels`,
+single-threaded, ``nogil``):
 
 * forward kinematics (the maths of :meth:`~mocap_gym.body.skeleton.Skeleton.forward`);
 * per camera and part, the part's contour (edges between front- and back-facing hull faces seen
@@ -33,8 +43,8 @@ name               type        default    meaning
 =================  ==========  =========  ===================================================
 ``rig``            CameraRig   —          cameras (all of one image size)
 ``body``           BodyModel   —          the tracking model's subject
-``geometry``       str         "parts"    only ``"parts"`` (rigid convex pieces)
-``tolerance_mm``   float       0.5        hull decimation tolerance (0 = exact hulls);
+``geometry``       str         "parts"    ``"parts"`` (rigid convex pieces) or ``"skinned"``
+``tolerance_mm``   float       0.5        ``"parts"``: hull decimation tolerance (0 = exact);
                                           0.5 mm: IoU ≈ 0.999 vs exact, ~15% faster
 ``near``           float       10.0       near plane, mm
 =================  ==========  =========  ===================================================
@@ -50,17 +60,43 @@ from mocap_gym.body.mesh import BodyModel
 from mocap_gym.body.skeleton import PARENTS, check_full_poses
 from mocap_gym.fitness.silhouette import Foreground
 from mocap_gym.rendering import _fast_kernels as K
+from mocap_gym.rendering import _skinned_kernels as SK
 from mocap_gym.rendering._hulls import PackedHulls, pack_hulls
 from mocap_gym.rendering.base import SilhouetteRenderer
 
-__all__ = ["FastRenderer"]
+__all__ = ["GEOMETRIES", "FastRenderer", "mesh_edges"]
+
+#: The geometries the fast backend draws (``make_renderer("fast", rig, body, geometry=...)``).
+GEOMETRIES: tuple[str, ...] = ("parts", "skinned")
+
+
+def mesh_edges(faces: np.ndarray) -> np.ndarray:
+    """(E, 4) int64 edges ``a, b, f, g`` of a closed, consistently wound mesh (F, 3).
+
+    ``a -> b`` runs in face ``f`` and ``b -> a`` in face ``g``; each edge once. ValueError unless
+    every directed edge occurs once and its reverse once (a closed 2-manifold).
+    """
+    tri = np.asarray(faces, dtype=np.int64)
+    a = tri.T.reshape(-1)
+    b = np.roll(tri, -1, axis=1).T.reshape(-1)
+    face = np.tile(np.arange(len(tri)), 3)
+    n = int(tri.max()) + 1
+    key, rkey = a * n + b, b * n + a
+    order = np.argsort(key, kind="stable")
+    pos = np.searchsorted(key[order], rkey)
+    pos = np.minimum(pos, len(key) - 1)
+    twin = order[pos]
+    if len(np.unique(key)) != len(key) or np.any(key[twin] != rkey):
+        raise ValueError("mesh must be a closed, consistently wound 2-manifold triangulation")
+    one = a < b
+    return np.stack([a[one], b[one], face[one], face[twin[one]]], axis=1)
 
 
 class FastRenderer(SilhouetteRenderer):
     """Fast CPU renderer of the rigid tracking model; see the module docstring."""
 
     name: ClassVar[str] = "fast"
-    GEOMETRIES: ClassVar[tuple[str, ...]] = ("parts",)
+    GEOMETRIES: ClassVar[tuple[str, ...]] = GEOMETRIES
 
     def __init__(
         self,
@@ -99,6 +135,15 @@ class FastRenderer(SilhouetteRenderer):
             np.ascontiguousarray(rig.alpha_c, dtype=np.float64),
             np.ascontiguousarray(rig.kc, dtype=np.float64),
         )
+        if geometry == "skinned":
+            mesh = body.lod_mesh
+            self._mesh = (
+                mesh.vertices, mesh.weight_index, mesh.weight_value, mesh.faces,
+                mesh_edges(mesh.faces),
+            )  # fmt: skip
+            self._centres = np.ascontiguousarray(rig.centers, dtype=np.float64)
+            self._no_fg: np.ndarray | None = None  # zero prefix sums, for render()
+            return
         # planes as separate contiguous arrays (vectorised side tests); half-edge helpers:
         # destination, rotation about the origin (next of twin) and the twin's face
         pl = [np.ascontiguousarray(h.planes[:, i]) for i in range(4)]
@@ -135,10 +180,24 @@ class FastRenderer(SilhouetteRenderer):
             )
 
     # ------------------------------------------------------------------ interface
+    def _skinned(self, poses, prefix, out, masks, paint: bool, upto: int) -> None:
+        SK.skinned_kernel(
+            poses, self._frames, self._offsets, self._parents, self._rest, *self._cam,
+            self._centres, self.width, self.height, self.near, *self._mesh, prefix, out, masks,
+            paint, upto,
+        )  # fmt: skip
+
     def render(self, full_poses: np.ndarray) -> np.ndarray:
         """Silhouettes (N, V, H, W) bool of full poses (N, 51) (mm, radians)."""
         poses = check_full_poses(full_poses)
         masks = np.zeros((len(poses), *self.image_shape), dtype=np.bool_)
+        if self.geometry == "skinned":
+            if self._no_fg is None:
+                v, h, w = self.image_shape
+                self._no_fg = np.zeros((v, h, w + 1), dtype=np.int32)
+            out = np.empty((len(poses), self.image_shape[0], 2), dtype=np.int64)
+            self._skinned(poses, self._no_fg, out, masks, True, SK.STAGE_ALL)
+            return masks
         K.render_kernel(*self._args(poses), masks)
         return masks
 
@@ -149,6 +208,9 @@ class FastRenderer(SilhouetteRenderer):
         poses = check_full_poses(full_poses)
         self._check_fg(fg)
         out = np.empty((len(poses), self.image_shape[0], 2), dtype=np.int64)
+        if self.geometry == "skinned":
+            self._skinned(poses, fg.row_prefix, out, np.zeros((1, 1, 1, 1), bool), False, _upto)
+            return out
         K.counts_kernel(*self._args(poses), fg.row_prefix, out, _upto)
         return out
 
