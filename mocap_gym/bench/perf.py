@@ -1,10 +1,15 @@
 """``python -m mocap_gym.bench perf``: evaluations per second of the whole fitness, per backend.
 
-What is timed is :meth:`SilhouetteRenderer.fitness` end to end (validation, forward kinematics,
-posing, projection, rasterisation and reduction to the fitness of SPEC §3) for a batch of
-candidate poses against one frame's foreground, on **one core** (numba and BLAS limited to one
-thread). Grid: backends × image sizes (640×480, 320×240) × batch sizes (1, 64), the default
-4-camera rig.
+What is timed is the path the environment takes for one batch of candidates
+(:class:`mocap_gym.envs.problem.FrameProblem`): the renderer's
+:meth:`~mocap_gym.rendering.base.SilhouetteRenderer.counts` (validation, forward kinematics,
+posing or skinning, projection, rasterisation and reduction to ``|M|``, ``|M ∧ F|``) followed by
+:func:`mocap_gym.fitness.fitness_from_counts` (the paper's eq. 4–5) and the mean over cameras,
+for a batch of candidate poses against one frame's foreground, on **one core** (numba and BLAS
+limited to one thread). Grid: backends × geometries × image sizes (640×480, 320×240) × batch
+sizes (1, 64), the default 4-camera rig. The fast backend is measured with both of its
+geometries (``parts``, the rigid hulls, and ``skinned``, the decimated skinned mesh), in the
+same run; ``cv2`` and ``pyrender`` with ``parts``.
 
 Workload: candidates are random poses around a standing pose (angles ± N(0, 0.1 rad), root
 ± N(0, 30 mm)), evaluated against a *real* foreground: the fast backend's silhouettes of a nearby
@@ -13,16 +18,20 @@ per-frame precomputation (|F|, row prefix sums) happens once, outside the timing
 
 Timing: one warm-up call (numba compilation, GL start-up) outside the timing, then ``repeats``
 timed calls; the median wall-clock time per evaluation is reported (and the median thread CPU
-time, which is robust to other processes on a shared machine). Speed-ups are ratios of
-``ms_per_eval`` against ``pyrender`` and against ``cv2`` (the simple numpy/OpenCV baseline of
-:class:`mocap_gym.rendering._reference.Cv2HullRenderer`) measured in the same run.
+time, which is robust to other processes on a shared machine). The cells of one size and batch
+are timed interleaved (round robin), so that a change of machine load hits all of them alike.
+Ratios are of ``ms_per_eval`` measured in the same run: ``vs_parts`` is the time over that of
+the fast backend's ``parts`` geometry (> 1: slower), ``speedup_vs_pyrender`` and
+``speedup_vs_cv2`` are the times of ``pyrender`` and of ``cv2`` (the simple numpy/OpenCV
+baseline of :class:`mocap_gym.rendering._reference.Cv2HullRenderer`) over this one.
 
-For the fast backend the pieces are timed as well: FK alone, FK + posing + contour extraction and
-projection, + edge scan conversion, and the whole kernel (+ span merge and reduction).
+For the fast backend the pieces are timed as well, per geometry: FK alone (with skinning and the
+face planes for ``skinned``), + posing / facing, + contour extraction, projection and scan
+conversion, and the whole kernel (+ span merge and reduction).
 
-``--json FILE`` writes a list of records with the keys ``backend, width, height, cameras,
-batch, ms_per_eval, evals_per_s, cpu_ms_per_eval, repeats, speedup_vs_pyrender,
-speedup_vs_cv2, note``.
+``--json FILE`` writes a list of records with the keys ``backend, geometry, width, height,
+cameras, batch, ms_per_eval, evals_per_s, cpu_ms_per_eval, repeats, vs_parts,
+speedup_vs_pyrender, speedup_vs_cv2, note``.
 """
 
 from __future__ import annotations
@@ -40,6 +49,8 @@ from typing import Any
 import numpy as np
 
 DEFAULT_BACKENDS = ("fast", "cv2", "pyrender")
+#: Geometries measured per backend (the fast backend draws both; the others the hulls).
+GEOMETRIES = {"fast": ("parts", "skinned")}
 SIZES = ((640, 480), (320, 240))
 BATCHES = (1, 64)
 
@@ -47,6 +58,7 @@ BATCHES = (1, 64)
 @dataclass
 class Record:
     backend: str
+    geometry: str
     width: int
     height: int
     cameras: int
@@ -55,6 +67,7 @@ class Record:
     evals_per_s: float | None
     cpu_ms_per_eval: float | None = None
     repeats: int = 0
+    vs_parts: float | None = None
     speedup_vs_pyrender: float | None = None
     speedup_vs_cv2: float | None = None
     note: str = ""
@@ -94,28 +107,48 @@ def workload(body, batch: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _time(fn, repeats: int, min_time: float = 0.0) -> tuple[float, float]:
     """Median wall and thread-CPU seconds of ``fn()`` over ``repeats`` calls (at least min_time)."""
-    wall, cpu = [], []
+    wall, cpu = _time_many([fn], repeats, min_time)[0]
+    return wall, cpu
+
+
+def _time_many(fns: list, repeats: int, min_time: float = 0.0) -> list[tuple[float, float]]:
+    """Median wall and thread-CPU seconds per function, the functions called in turn.
+
+    Each round calls every function once; rounds repeat until each ran ``repeats`` times and at
+    least ``min_time`` seconds have passed (at most ``50 * repeats`` rounds).
+    """
+    wall: list[list[float]] = [[] for _ in fns]
+    cpu: list[list[float]] = [[] for _ in fns]
     t_start = time.perf_counter()
     i = 0
     while i < repeats or time.perf_counter() - t_start < min_time:
-        w0, c0 = time.perf_counter(), time.thread_time()
-        fn()
-        cpu.append(time.thread_time() - c0)
-        wall.append(time.perf_counter() - w0)
+        for k, fn in enumerate(fns):
+            w0, c0 = time.perf_counter(), time.thread_time()
+            fn()
+            cpu[k].append(time.thread_time() - c0)
+            wall[k].append(time.perf_counter() - w0)
         i += 1
         if i >= 50 * repeats:
             break
-    return statistics.median(wall), statistics.median(cpu)
+    return [(statistics.median(w), statistics.median(c)) for w, c in zip(wall, cpu, strict=True)]
 
 
-def _make(backend: str, rig, body):
+def _make(backend: str, geometry: str, rig, body):
     if backend == "cv2":
         from mocap_gym.rendering._reference import Cv2HullRenderer
 
         return Cv2HullRenderer(rig, body)
     from mocap_gym.rendering import make_renderer
 
-    return make_renderer(backend, rig, body, "parts")
+    return make_renderer(backend, rig, body, geometry)
+
+
+def env_fitness(renderer, poses: np.ndarray, fg) -> np.ndarray:
+    """The fitness (N,) as the environment computes it: counts, then eq. 4–5, mean over cameras."""
+    from mocap_gym.fitness.silhouette import fitness_from_counts
+
+    c = renderer.counts(poses, fg)
+    return fitness_from_counts(c[..., 0], c[..., 1], fg.area).mean(axis=1)
 
 
 def run_perf(
@@ -142,42 +175,55 @@ def run_perf(
             poses, truth = workload(body, batch, seed)
             fg = Foreground(fast.render(truth[None])[0])
             fg.row_prefix  # noqa: B018 - per-frame precomputation, outside the timing
-            for backend in backends:
-                rec = Record(backend, width, height, len(rig), batch, None, None)
-                try:
-                    r = fast if backend == "fast" else _make(backend, rig, body)
-                except (ImportError, OSError, RuntimeError, ValueError) as exc:
-                    rec.note = f"unavailable: {type(exc).__name__}: {exc}".splitlines()[0][:160]
+            cells = [(b, g) for b in backends for g in GEOMETRIES.get(b, ("parts",))]
+            for slow in (False, True):  # fast cells interleaved, then the slow ones
+                group, renderers = [], []
+                for backend, geometry in cells:
+                    if (backend in ("pyrender", "cv2")) != slow:
+                        continue
+                    rec = Record(backend, geometry, width, height, len(rig), batch, None, None)
                     records.append(rec)
-                    continue
+                    try:
+                        r = (
+                            fast
+                            if (backend, geometry) == ("fast", "parts")
+                            else _make(backend, geometry, rig, body)
+                        )
+                    except (ImportError, OSError, RuntimeError, ValueError) as exc:
+                        rec.note = f"unavailable: {type(exc).__name__}: {exc}".splitlines()[0]
+                        rec.note = rec.note[:160]
+                        continue
+                    env_fitness(r, poses, fg)  # warm-up: compilation, GL start-up
+                    group.append(rec)
+                    renderers.append(r)
                 try:
-                    r.fitness(poses, fg)  # warm-up: compilation, GL start-up
-                    slow = backend in ("pyrender", "cv2")
                     n_rep = max(3, repeats // (5 if slow else 1)) if not quick else 3
-                    wall, cpu = _time(
-                        lambda r=r, poses=poses, fg=fg: r.fitness(poses, fg),
-                        n_rep,
-                        0.0 if slow else 0.2,
-                    )
-                    rec.ms_per_eval = 1e3 * wall / batch
-                    rec.cpu_ms_per_eval = 1e3 * cpu / batch
-                    rec.evals_per_s = batch / wall
-                    rec.repeats = n_rep
+                    fns = [lambda r=r, p=poses, f=fg: env_fitness(r, p, f) for r in renderers]
+                    times = _time_many(fns, n_rep, 0.0 if slow else 0.2) if fns else []
+                    for rec, (wall, cpu) in zip(group, times, strict=True):
+                        rec.ms_per_eval = 1e3 * wall / batch
+                        rec.cpu_ms_per_eval = 1e3 * cpu / batch
+                        rec.evals_per_s = batch / wall
+                        rec.repeats = n_rep
                 finally:
-                    if r is not fast:
-                        r.close()
-                records.append(rec)
+                    for r in renderers:
+                        if r is not fast:
+                            r.close()
             if pieces and "fast" in backends:
-                piece_rows.append(_pieces(fast, body, poses, fg, repeats, width, height, batch))
+                for geometry in GEOMETRIES["fast"]:
+                    r = fast if geometry == "parts" else FastRenderer(rig, body, geometry)
+                    piece_rows.append(
+                        _pieces(r, body, poses, fg, repeats, width, height, batch, geometry)
+                    )
     _speedups(records)
     return records, piece_rows
 
 
-def _pieces(fast, body, poses, fg, repeats, width, height, batch) -> dict[str, Any]:
+def _pieces(fast, body, poses, fg, repeats, width, height, batch, geometry) -> dict[str, Any]:
     """Cumulative stage times of the fast kernel, ms per evaluation."""
     from mocap_gym.rendering import _fast_kernels as K
 
-    row: dict[str, Any] = {"width": width, "height": height, "batch": batch}
+    row: dict[str, Any] = {"width": width, "height": height, "batch": batch, "geometry": geometry}
     row["numpy_fk"] = 1e3 * _time(lambda: body.forward(poses), repeats)[0] / batch
     for name, stage in (
         ("fk", K.STAGE_FK),
@@ -189,21 +235,26 @@ def _pieces(fast, body, poses, fg, repeats, width, height, batch) -> dict[str, A
         row[name] = (
             1e3 * _time(lambda s=stage: fast.counts(poses, fg, _upto=s), repeats, 0.1)[0] / batch
         )
-    row["fitness_total"] = 1e3 * _time(lambda: fast.fitness(poses, fg), repeats, 0.1)[0] / batch
+    row["fitness_total"] = (
+        1e3 * _time(lambda: env_fitness(fast, poses, fg), repeats, 0.1)[0] / batch
+    )
     return row
 
 
 def _speedups(records: list[Record]) -> None:
     ref = {
-        (r.backend, r.width, r.height, r.batch): r.ms_per_eval
+        (r.backend, r.geometry, r.width, r.height, r.batch): r.ms_per_eval
         for r in records
         if r.ms_per_eval is not None
     }
     for r in records:
         if r.ms_per_eval is None:
             continue
+        parts = ref.get(("fast", "parts", r.width, r.height, r.batch))
+        if parts is not None:
+            r.vs_parts = r.ms_per_eval / parts
         for base, attr in (("pyrender", "speedup_vs_pyrender"), ("cv2", "speedup_vs_cv2")):
-            b = ref.get((base, r.width, r.height, r.batch))
+            b = ref.get((base, "parts", r.width, r.height, r.batch))
             if b is not None:
                 setattr(r, attr, b / r.ms_per_eval)
 
@@ -214,15 +265,16 @@ def _fmt(x: float | None, spec: str) -> str:
 
 def format_table(records: list[Record], piece_rows: list[dict[str, Any]]) -> str:
     head = (
-        f"{'backend':<9} {'size':>8} {'cams':>4} {'batch':>5} {'ms/eval':>9} {'cpu ms':>8} "
-        f"{'evals/s':>9} {'vs pyrender':>11} {'vs cv2':>8}  note"
+        f"{'backend':<9} {'geometry':<8} {'size':>8} {'cams':>4} {'batch':>5} {'ms/eval':>9} "
+        f"{'cpu ms':>8} {'evals/s':>9} {'vs parts':>8} {'vs pyrender':>11} {'vs cv2':>8}  note"
     )
     lines = [head, "-" * len(head)]
     for r in records:
         lines.append(
-            f"{r.backend:<9} {f'{r.width}x{r.height}':>8} {r.cameras:>4} {r.batch:>5} "
-            f"{_fmt(r.ms_per_eval, '9.4f')} {_fmt(r.cpu_ms_per_eval, '8.4f')} "
+            f"{r.backend:<9} {r.geometry:<8} {f'{r.width}x{r.height}':>8} {r.cameras:>4} "
+            f"{r.batch:>5} {_fmt(r.ms_per_eval, '9.4f')} {_fmt(r.cpu_ms_per_eval, '8.4f')} "
             f"{_fmt(r.evals_per_s, '9.0f')} "
+            f"{_fmt(r.vs_parts, '7.2f') + 'x' if r.vs_parts else '—':>8} "
             f"{_fmt(r.speedup_vs_pyrender, '10.0f') + 'x' if r.speedup_vs_pyrender else '—':>11} "
             f"{_fmt(r.speedup_vs_cv2, '7.1f') + 'x' if r.speedup_vs_cv2 else '—':>8}  {r.note}"
         )
@@ -236,15 +288,19 @@ def format_table(records: list[Record], piece_rows: list[dict[str, Any]]) -> str
             "fitness_total",
         ]
         lines += ["", "fast backend, where the time goes (ms per evaluation, cumulative stages):"]
-        lines.append(f"{'size':>8} {'batch':>5} " + " ".join(f"{k:>21}" for k in keys))
+        lines.append(
+            f"{'geometry':<8} {'size':>8} {'batch':>5} " + " ".join(f"{k:>21}" for k in keys)
+        )
         for p in piece_rows:
             lines.append(
-                f"{'{}x{}'.format(p['width'], p['height']):>8} {p['batch']:>5} "
-                + " ".join(f"{p[k]:21.4f}" for k in keys)
+                f"{p['geometry']:<8} {'{}x{}'.format(p['width'], p['height']):>8} "
+                f"{p['batch']:>5} " + " ".join(f"{p[k]:21.4f}" for k in keys)
             )
         lines.append(
             "(numpy_fk: the skeleton's numpy FK, for comparison; the kernel has its own. "
-            "fitness_total - merge_reduce = Python overhead and the fitness formula.)"
+            "For skinned, fk includes skinning and face planes, +pose_contour_project the "
+            "facing, +scan everything but writing the counts. fitness_total - merge_reduce = "
+            "Python overhead and the fitness formula.)"
         )
     return "\n".join(lines)
 
@@ -287,7 +343,8 @@ def cmd_perf(args: argparse.Namespace) -> int:
         backends, repeats=args.repeats, quick=args.quick, seed=args.seed, pieces=not args.no_pieces
     )
     print(
-        f"mocap_gym perf: whole fitness (FK + posing + projection + raster + reduce), one core; "
+        f"mocap_gym perf: the env's fitness path (renderer counts + fitness_from_counts), "
+        f"one core; "
         f"{platform.processor() or platform.machine()}, python {platform.python_version()}, "
         f"numpy {np.__version__}"
     )
