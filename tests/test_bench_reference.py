@@ -18,6 +18,7 @@ from mocap_gym.bench.reference import (
 from mocap_gym.bench.report import write_report
 from mocap_gym.envs.problem import Tracking
 from mocap_gym.tracking.tracker import hold_baseline
+from tests.bench_synthetic import synthetic_results
 from tests.conftest import make_toy_sequence
 
 
@@ -123,7 +124,7 @@ def test_compare_with_references_counts_by_hand() -> None:
 
 
 def test_report_has_the_reference_section(tmp_path: Path) -> None:
-    df = st.synthetic_results()
+    df = synthetic_results()
     ok = st.ok_frames(df)
     keys = ok[["sequence", "layout", "frame"]].drop_duplicates()
     refs = keys.assign(

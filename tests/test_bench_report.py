@@ -10,6 +10,7 @@ from PIL import Image
 
 from mocap_gym.bench import stats as st
 from mocap_gym.bench.report import markdown_table, write_report
+from tests.bench_synthetic import synthetic_results
 
 SECTIONS = (
     "## Data",
@@ -25,7 +26,7 @@ SECTIONS = (
 @pytest.fixture(scope="module")
 def full_report(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     out = tmp_path_factory.mktemp("report")
-    path = write_report(st.synthetic_results(), out, title="Synthetic grid")
+    path = write_report(synthetic_results(), out, title="Synthetic grid")
     return path, path.read_text(encoding="utf-8")
 
 
@@ -99,7 +100,7 @@ def test_report_findings_and_failures(full_report: tuple[Path, str]) -> None:
 
 def test_report_reflects_reversed_finding(tmp_path: Path) -> None:
     means = {"pso": 90.0, "h-pso": 105.0, "apf": 120.0, "psapf": 110.0}
-    df = st.synthetic_results(algorithms=means, budgets=(500,), sequences=("S1_walking",))
+    df = synthetic_results(algorithms=means, budgets=(500,), sequences=("S1_walking",))
     md = write_report(df, tmp_path).read_text(encoding="utf-8")
     assert "**contradicted**" in _finding_line(md, "hierarchical_beats_holistic")
     assert "h-pso vs pso (pso, p_holm=" in _finding_line(md, "hierarchical_beats_holistic")
@@ -109,7 +110,7 @@ def test_report_reflects_reversed_finding(tmp_path: Path) -> None:
 
 
 def test_report_partial_grid_explains_skips(tmp_path: Path) -> None:
-    df = st.synthetic_results(
+    df = synthetic_results(
         algorithms={"cmaes": 90.0, "apf": 110.0},
         layouts=("39",),
         budgets=(1500,),
@@ -129,11 +130,11 @@ def test_report_partial_grid_explains_skips(tmp_path: Path) -> None:
 
 
 def test_report_single_algorithm_and_no_success(tmp_path: Path) -> None:
-    one = st.synthetic_results(algorithms={"pso": 90.0}, layouts=("28",), n_failed=0)
+    one = synthetic_results(algorithms={"pso": 90.0}, layouts=("28",), n_failed=0)
     md = write_report(one, tmp_path / "one").read_text(encoding="utf-8")
     assert "_Skipped: need at least 2 algorithms (columns) to compare, got 1._" in md
 
-    dead = st.synthetic_results(
+    dead = synthetic_results(
         algorithms={"pso": 90.0},
         layouts=("28",),
         budgets=(500,),
@@ -150,7 +151,7 @@ def test_report_rejects_bad_input(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="missing columns"):
         write_report(pd.DataFrame({"algorithm": ["x"]}), tmp_path)
     with pytest.raises(ValueError, match="alpha"):
-        write_report(st.synthetic_results(algorithms={"x": 1.0}), tmp_path, alpha=0.0)
+        write_report(synthetic_results(algorithms={"x": 1.0}), tmp_path, alpha=0.0)
 
 
 def test_markdown_table_escapes_and_formats() -> None:

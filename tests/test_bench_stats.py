@@ -11,6 +11,7 @@ import pytest
 from scipy import stats as sps
 
 from mocap_gym.bench import stats as st
+from tests.bench_synthetic import SYNTHETIC_MEANS, synthetic_results
 
 # ---------------------------------------------------------------------------------------------
 # Friedman / Iman–Davenport
@@ -196,7 +197,7 @@ def test_failed_runs_extracts_exception_line() -> None:
 
 
 def test_summary_table_matches_direct_computation() -> None:
-    df = st.synthetic_results(algorithms={"x": 50.0, "y": 60.0}, n_failed=0)
+    df = synthetic_results(algorithms={"x": 50.0, "y": 60.0}, n_failed=0)
     summ = st.summary_table(df)
     assert len(summ) == 2 * 2 * 2 * 2  # treatment x layout x budget x sequence
     cell = summ.query("treatment == 'y' and layout == '39' and budget == 1500")
@@ -229,7 +230,7 @@ def test_validate_results_errors() -> None:
 
 
 def test_problem_table_drops_incomplete_and_refuses_duplicates() -> None:
-    df = st.synthetic_results(algorithms={"x": 50.0, "y": 60.0}, n_failed=1)
+    df = synthetic_results(algorithms={"x": 50.0, "y": 60.0}, n_failed=1)
     table, dropped = st.problem_table(st.run_summary(df))
     assert dropped == 1
     assert list(table.columns) == ["x", "y"]
@@ -275,7 +276,7 @@ def test_paper_pairs_full_and_partial() -> None:
 
 
 def test_wilcoxon_matches_scipy_and_detects_planted_effect() -> None:
-    df = st.synthetic_results(algorithms={"good": 90.0, "bad": 93.0}, noise_mm=6.0, n_failed=0)
+    df = synthetic_results(algorithms={"good": 90.0, "bad": 93.0}, noise_mm=6.0, n_failed=0)
     res = st.wilcoxon_pairs(df, [st.Pair("treatment", "good", "bad")]).iloc[0]
     runs = st.run_summary(df)
     piv = runs.pivot(index=list(st.PROBLEM_KEYS), columns="treatment", values="error_mm")
@@ -299,7 +300,7 @@ def test_wilcoxon_matches_scipy_and_detects_planted_effect() -> None:
 
 
 def test_wilcoxon_layout_pair_pairs_layouts_within_algorithm() -> None:
-    df = st.synthetic_results(algorithms={"x": 80.0, "y": 100.0}, n_failed=0)
+    df = synthetic_results(algorithms={"x": 80.0, "y": 100.0}, n_failed=0)
     res = st.wilcoxon_pairs(df, st.paper_pairs(["x", "y"]))
     assert list(res["pair"]) == ["x: 39 vs 28 DOF", "y: 39 vs 28 DOF"]
     assert (res["n"] == 2 * 2 * 5).all()  # budget x sequence x seed
@@ -308,7 +309,7 @@ def test_wilcoxon_layout_pair_pairs_layouts_within_algorithm() -> None:
 
 
 def test_wilcoxon_degenerate_pairs() -> None:
-    df = st.synthetic_results(algorithms={"x": 80.0, "y": 100.0}, n_failed=0)
+    df = synthetic_results(algorithms={"x": 80.0, "y": 100.0}, n_failed=0)
     # identical copies -> all differences zero
     twin = df[df["algorithm"] == "x"].assign(algorithm="x2")
     both = pd.concat([df, twin], ignore_index=True)
@@ -333,16 +334,16 @@ def _findings(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def test_findings_hold_on_paper_like_data() -> None:
-    f = _findings(st.synthetic_results())
+    f = _findings(synthetic_results())
     assert set(f["verdict"]) == {"holds"}
     assert f.loc["ea_beats_pf", "n_support"] == 6
     assert (f["max_p_holm"] < 0.05).all()
 
 
 def test_findings_detect_reversed_effects() -> None:
-    means = dict(st.SYNTHETIC_MEANS)
+    means = dict(SYNTHETIC_MEANS)
     means["h-pso"] = means["pso"] + 4.0  # worse than holistic pso, still beats psapf
-    df = st.synthetic_results(algorithms=means, layout_effect_mm={"28": 0.0, "39": 10.0})
+    df = synthetic_results(algorithms=means, layout_effect_mm={"28": 0.0, "39": 10.0})
     f = _findings(df)
     assert f.loc["hierarchical_beats_holistic", "verdict"] == "contradicted"
     assert f.loc["hierarchical_beats_holistic", "n_support"] == 2
@@ -351,7 +352,40 @@ def test_findings_detect_reversed_effects() -> None:
 
 
 def test_findings_not_testable_without_pairs() -> None:
-    df = st.synthetic_results(algorithms={"cmaes": 90.0}, layouts=("39",))
+    df = synthetic_results(algorithms={"cmaes": 90.0}, layouts=("39",))
     f = _findings(df)
     assert set(f["verdict"]) == {"not testable"}
     assert (f["n_pairs"] == 0).all()
+
+
+# ---------------------------------------------------------------------------------------------
+# The modules behind mocap_gym.bench.stats
+# ---------------------------------------------------------------------------------------------
+def test_stats_reexports_every_public_name_of_its_modules() -> None:
+    from mocap_gym.bench import aggregate, findings, nonparametric, schema
+
+    for mod in (schema, aggregate, nonparametric, findings):
+        for name in mod.__all__:
+            assert getattr(st, name) is getattr(mod, name), (mod.__name__, name)
+            assert name in st.__all__
+
+
+def test_wilcoxon_signed_rank_against_scipy_and_degenerate_input() -> None:
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=30)
+    y = x + rng.normal(0.3, 1.0, size=30)
+    y[:3] = x[:3]  # three zero differences, discarded
+    res = st.wilcoxon_signed_rank(x, y)
+    ref = sps.wilcoxon((x - y)[3:])  # the test runs on the non-zero differences
+    assert (res.n, res.n_nonzero) == (30, 27)
+    assert res.p_value == pytest.approx(ref.pvalue)
+    assert min(res.r_lower, res.r_higher) == pytest.approx(ref.statistic)
+    assert res.r_lower + res.r_higher == pytest.approx(27 * 28 / 2)
+    assert res.r_lower > res.r_higher  # x is mostly lower
+    assert res.median_diff == pytest.approx(np.median(x - y))
+    same = st.wilcoxon_signed_rank(x, x)
+    assert (same.statistic, same.p_value, same.r_lower, same.r_higher) == (0.0, 1.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="same length"):
+        st.wilcoxon_signed_rank(x, y[:-1])
+    with pytest.raises(ValueError, match="NaN"):
+        st.wilcoxon_signed_rank(np.array([1.0, np.nan]), np.array([0.0, 0.0]))

@@ -1,13 +1,17 @@
 """Markdown + PNG + CSV report of a benchmark results frame (issue 5 item 4).
 
 :func:`write_report` is what ``python -m mocap_gym.bench report DIR`` calls on the results it
-loads. It is a pure function of the DataFrame (schema in :mod:`mocap_gym.bench.stats`) and
+loads. It is a pure function of the DataFrame (schema in :mod:`mocap_gym.bench.schema`) and
 writes, under ``out_dir``::
 
     report.md            the report
     tables/*.csv         every table of the report, in full
     figures/*.png        box plots (paper Fig. 7), error along the sequence, error vs budget,
-                         error vs wall time
+                         error vs wall time (drawn by :mod:`mocap_gym.bench.figures`)
+
+:func:`write_report` writes one section after the other, each by its own function
+(``_data_section``, ``_findings_section``, ... ``_failed_section``), which returns the section's
+Markdown lines and writes the section's tables.
 
 **Blocking.** The Friedman test and Holm's post-hoc rank the algorithms within each problem
 (layout, budget, sequence, seed), using the run's mean error over its valid frames; they are
@@ -21,21 +25,16 @@ the report says why.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from mocap_gym.bench import figures as fig
 from mocap_gym.bench import stats as st
 
 __all__ = ["markdown_table", "write_report"]
-
-_LINESTYLES = ("-", "--", ":", "-.")
 
 
 # --------------------------------------------------------------------------------------------
@@ -68,183 +67,6 @@ def markdown_table(df: pd.DataFrame, index: bool = False) -> str:
 
 def _p(x: float) -> str:
     return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3g}"
-
-
-# --------------------------------------------------------------------------------------------
-# Figures
-# --------------------------------------------------------------------------------------------
-def _grid(n: int, width: float = 4.2, height: float = 3.4) -> tuple[plt.Figure, np.ndarray]:
-    ncols = min(3, max(n, 1))
-    nrows = math.ceil(max(n, 1) / ncols)
-    fig, axes = plt.subplots(
-        nrows,
-        ncols,
-        figsize=(width * ncols, height * nrows),
-        squeeze=False,
-        sharey=True,
-        layout="constrained",
-    )
-    for ax in axes.ravel()[n:]:
-        ax.set_visible(False)
-    return fig, axes.ravel()
-
-
-def _colors(treatments: Sequence[str]) -> dict[str, tuple[float, ...]]:
-    cmap = plt.get_cmap("tab10" if len(treatments) <= 10 else "tab20")
-    return {t: cmap(i % cmap.N) for i, t in enumerate(treatments)}
-
-
-def _legend_outside(fig: plt.Figure, axes: np.ndarray) -> None:
-    """One legend for the figure, right of the subplots (labels deduplicated)."""
-    seen: dict[str, object] = {}
-    for ax in axes:
-        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
-            seen.setdefault(lab, h)
-    if seen:
-        fig.legend(list(seen.values()), list(seen), loc="outside right upper", fontsize=8)
-
-
-def _save(fig: plt.Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def _boxplots(frames: pd.DataFrame, budget: int, treatments: list[str], path: Path) -> Path:
-    """Paper Fig. 7: one subplot per sequence, a box per treatment and layout over all valid
-    frames of all seeds at one budget (fliers hidden: there can be millions of frames)."""
-    sub = frames[(frames["budget"] == budget) & frames["error_mm"].notna()]
-    seqs = sorted(sub["sequence"].unique())
-    layouts = sorted(sub["layout"].unique())
-    fig, axes = _grid(len(seqs), width=max(4.2, 0.45 * len(treatments) * len(layouts) + 1.5))
-    width = 0.8 / max(len(layouts), 1)
-    shades = {lay: 0.45 + 0.55 * i / max(len(layouts) - 1, 1) for i, lay in enumerate(layouts)}
-    colors = _colors(treatments)
-    for ax, seq in zip(axes, seqs, strict=False):
-        s = sub[sub["sequence"] == seq]
-        for j, lay in enumerate(layouts):
-            data, pos, cols = [], [], []
-            for i, t in enumerate(treatments):
-                e = s.loc[(s["treatment"] == t) & (s["layout"] == lay), "error_mm"].to_numpy()
-                if e.size:
-                    data.append(e)
-                    pos.append(i + (j - (len(layouts) - 1) / 2) * width)
-                    cols.append(colors[t])
-            if not data:
-                continue
-            bp = ax.boxplot(
-                data, positions=pos, widths=width * 0.9, patch_artist=True, showfliers=False
-            )
-            for patch, c in zip(bp["boxes"], cols, strict=True):
-                patch.set_facecolor((*c[:3], shades[lay]))
-                patch.set_hatch("" if j == 0 else "//" * j)
-            for med in bp["medians"]:
-                med.set_color("black")
-        ax.set_title(seq)
-        ax.set_xticks(range(len(treatments)))
-        ax.set_xticklabels(treatments, rotation=45, ha="right")
-        ax.grid(axis="y", alpha=0.3)
-    axes[0].set_ylabel("error per frame (mm)")
-    if len(layouts) > 1:
-        handles = [
-            plt.Rectangle(
-                (0, 0),
-                1,
-                1,
-                facecolor=(0.5, 0.5, 0.5, shades[lay]),
-                hatch="" if j == 0 else "//" * j,
-            )
-            for j, lay in enumerate(layouts)
-        ]
-        axes[0].legend(handles, [f"{lay} DOF" for lay in layouts], fontsize=8)
-    fig.suptitle(f"Error per frame, {budget} evaluations per frame")
-    return _save(fig, path)
-
-
-def _along_sequence(
-    frames: pd.DataFrame,
-    budget: int,
-    treatments: list[str],
-    path: Path,
-    references: pd.DataFrame | None = None,
-) -> Path:
-    """Mean error over seeds per frame, one subplot per sequence, one line per treatment
-    (colour) and layout (line style), at one budget; with ``references``, the error of holding
-    the start pose as a dotted black line (the y axis stays scaled to the trackers)."""
-    sub = frames[frames["budget"] == budget]
-    seqs = sorted(sub["sequence"].unique())
-    layouts = sorted(sub["layout"].unique())
-    mean = sub.groupby(["sequence", "treatment", "layout", "frame"])["error_mm"].mean()
-    colors = _colors(treatments)
-    fig, axes = _grid(len(seqs), width=5.0)
-    for ax, seq in zip(axes, seqs, strict=False):
-        for t in treatments:
-            for j, lay in enumerate(layouts):
-                key = (seq, t, lay)
-                if key not in mean.index.droplevel("frame"):
-                    continue
-                y = mean.loc[key]
-                label = t if len(layouts) == 1 else f"{t} ({lay})"
-                ax.plot(
-                    y.index,
-                    y.to_numpy(),
-                    color=colors[t],
-                    ls=_LINESTYLES[j % len(_LINESTYLES)],
-                    lw=1.2,
-                    label=label,
-                )
-        ax.set_title(seq)
-        ax.set_xlabel("frame")
-        ax.grid(alpha=0.3)
-    if references is not None and len(seqs):
-        top = float(np.nanmax(mean.to_numpy())) if len(mean) else 1.0
-        hold = references.drop_duplicates(["sequence", "frame"]).set_index(["sequence", "frame"])
-        for ax, seq in zip(axes, seqs, strict=False):
-            if seq in hold.index.get_level_values(0):
-                h = hold.loc[seq]["hold_error_mm"]
-                h = h[h.index.isin(sub.loc[sub["sequence"] == seq, "frame"])]
-                ax.plot(
-                    h.index, h.to_numpy(), color="k", ls=":", lw=1.0, label="hold (no tracking)"
-                )
-        axes[0].set_ylim(0.0, 1.05 * top if np.isfinite(top) and top > 0 else None)
-    axes[0].set_ylabel("mean error over seeds (mm)")
-    _legend_outside(fig, axes)
-    fig.suptitle(f"Error along the sequence, {budget} evaluations per frame")
-    return _save(fig, path)
-
-
-def _tradeoff(runs: pd.DataFrame, treatments: list[str], x: str, path: Path) -> Path:
-    """Mean run error against ``x`` ("budget" or "wall_s"), one subplot per layout, one line
-    per treatment through its budgets."""
-    layouts = sorted(runs["layout"].unique())
-    agg = (
-        runs.groupby(["layout", "treatment", "budget"])
-        .agg(error_mm=("error_mm", "mean"), wall_s=("wall_s", "mean"))
-        .reset_index()
-    )
-    colors = _colors(treatments)
-    fig, axes = _grid(len(layouts), width=5.0, height=3.8)
-    for ax, lay in zip(axes, layouts, strict=False):
-        for t in treatments:
-            s = agg[(agg["layout"] == lay) & (agg["treatment"] == t)].sort_values("budget")
-            if s.empty:
-                continue
-            ax.plot(s[x], s["error_mm"], marker="o", color=colors[t], label=t)
-        ax.set_title(f"{lay} DOF")
-        if x == "budget":
-            ax.set_xlabel("evaluations per frame")
-            budgets = sorted(agg["budget"].unique())
-            ax.set_xticks(budgets)
-        else:
-            ax.set_xlabel("mean wall time per frame (s)")
-        if agg[x].gt(0).all() and agg[x].nunique() > 1:
-            ax.set_xscale("log")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("mean run error (mm)")
-    _legend_outside(fig, axes)
-    what = "budget" if x == "budget" else "wall time"
-    fig.suptitle(f"Error against {what} (precision/speed trade-off)")
-    return _save(fig, path)
 
 
 # --------------------------------------------------------------------------------------------
@@ -318,6 +140,26 @@ def _finding_requirement(key: str, treatments: list[str], layouts: list[str]) ->
     )
 
 
+@dataclass(frozen=True)
+class _Inputs:
+    """What every section of the report reads: the validated results and their summaries."""
+
+    df: pd.DataFrame
+    frames: pd.DataFrame  # ok frame rows with a ``treatment`` column
+    runs: pd.DataFrame  # :func:`mocap_gym.bench.stats.run_summary`
+    failed: pd.DataFrame  # :func:`mocap_gym.bench.stats.failed_runs`
+    treatments: list[str]
+    layouts: list[str]
+    budgets: list[int]
+    sequences: list[str]
+    seeds: list[int]
+    alpha: float
+    wilcoxon: pd.DataFrame  # the paper's pairs present (empty: none), see _paper_wilcoxon
+    references: pd.DataFrame | None
+    tables: Path
+    figures: Path
+
+
 def write_report(
     df: pd.DataFrame,
     out_dir: str | Path,
@@ -328,7 +170,7 @@ def write_report(
     """Write the benchmark report for the results ``df`` into ``out_dir``.
 
     Args:
-        df: results, one row per (run, frame) (schema: :mod:`mocap_gym.bench.stats`).
+        df: results, one row per (run, frame) (schema: :mod:`mocap_gym.bench.schema`).
         out_dir: folder to write to (created; existing report files are overwritten).
         title: first heading of the report.
         alpha: significance level of every test.
@@ -345,32 +187,69 @@ def write_report(
     """
     if not 0.0 < alpha < 1.0:
         raise ValueError(f"alpha must be in (0, 1), got {alpha}")
-    df = st.validate_results(df)
     out = Path(out_dir)
+    inp = _prepare(df, out, alpha, references)
+    md: list[str] = [f"# {title}", ""]
+    md += _data_section(inp)
+    md += _findings_section(inp)
+    md += _summary_section(inp)
+    if references is not None:
+        md += _reference_section(inp.frames, references, inp.tables)
+    md += _friedman_section(inp)
+    md += _wilcoxon_section(inp)
+    md += _figures_section(inp)
+    md += _failed_section(inp)
+    path = out / "report.md"
+    path.write_text("\n".join(md), encoding="utf-8")
+    return path
+
+
+def _prepare(df: pd.DataFrame, out: Path, alpha: float, references: pd.DataFrame | None) -> _Inputs:
+    """Validate ``df``, create the output folders and summarise the results once."""
+    df = st.validate_results(df)
     tables, figures = out / "tables", out / "figures"
     tables.mkdir(parents=True, exist_ok=True)
     figures.mkdir(parents=True, exist_ok=True)
-
     frames = st.ok_frames(df)
     frames["treatment"] = st.treatment_labels(frames) if not frames.empty else []
     runs = st.run_summary(df)
     failed = st.failed_runs(df)
-    treatments = st.order_algorithms(runs["treatment"]) if not runs.empty else []
-    layouts = sorted(runs["layout"].unique()) if not runs.empty else []
-    budgets = sorted(int(b) for b in runs["budget"].unique()) if not runs.empty else []
-    sequences = sorted(runs["sequence"].unique()) if not runs.empty else []
-    seeds = sorted(int(s) for s in runs["seed"].unique()) if not runs.empty else []
+    have = not runs.empty
+    treatments = st.order_algorithms(runs["treatment"]) if have else []
+    layouts = sorted(runs["layout"].unique()) if have else []
+    return _Inputs(
+        df=df,
+        frames=frames,
+        runs=runs,
+        failed=failed,
+        treatments=treatments,
+        layouts=layouts,
+        budgets=sorted(int(b) for b in runs["budget"].unique()) if have else [],
+        sequences=sorted(runs["sequence"].unique()) if have else [],
+        seeds=sorted(int(s) for s in runs["seed"].unique()) if have else [],
+        alpha=alpha,
+        wilcoxon=_paper_wilcoxon(df, treatments, layouts, alpha),
+        references=references,
+        tables=tables,
+        figures=figures,
+    )
 
-    md: list[str] = [f"# {title}", ""]
-    md += [
+
+def _data_section(inp: _Inputs) -> list[str]:
+    """What the results hold, and the units of the analysis; writes runs and failed runs."""
+    inp.runs.to_csv(inp.tables / "runs.csv", index=False)
+    inp.failed.to_csv(inp.tables / "failed_runs.csv", index=False)
+    frames = inp.frames
+    n_valid = int(frames["error_mm"].notna().sum()) if not frames.empty else 0
+    md = [
         "## Data",
         "",
-        f"- runs: {len(runs)} ok, {len(failed)} failed; frames with valid error: "
-        f"{int(frames['error_mm'].notna().sum()) if not frames.empty else 0} of {len(frames)}",
-        f"- algorithms: {', '.join(treatments) or '–'}",
-        f"- layouts (DOF): {', '.join(layouts) or '–'}; budgets (evaluations per frame): "
-        f"{', '.join(map(str, budgets)) or '–'}",
-        f"- sequences: {', '.join(sequences) or '–'}; seeds: {len(seeds)}",
+        f"- runs: {len(inp.runs)} ok, {len(inp.failed)} failed; frames with valid error: "
+        f"{n_valid} of {len(frames)}",
+        f"- algorithms: {', '.join(inp.treatments) or '–'}",
+        f"- layouts (DOF): {', '.join(inp.layouts) or '–'}; budgets (evaluations per frame): "
+        f"{', '.join(map(str, inp.budgets)) or '–'}",
+        f"- sequences: {', '.join(inp.sequences) or '–'}; seeds: {len(inp.seeds)}",
         "",
         "Units: errors in mm (paper Eq. 20), lower is better. A run's error is the mean over "
         "its frames with valid ground truth. The Friedman/Holm block and the Wilcoxon unit of "
@@ -379,31 +258,36 @@ def write_report(
         "sequences and seeds as in the paper. Tables in full: `tables/*.csv`.",
         "",
     ]
-    if runs.empty:
+    if inp.runs.empty:
         md += ["**No successful run: nothing to analyse.**", ""]
+    return md
 
-    # ---- tables -----------------------------------------------------------------------
-    summary = st.summary_table(df)
-    summary.to_csv(tables / "summary.csv", index=False)
-    runs.to_csv(tables / "runs.csv", index=False)
-    failed.to_csv(tables / "failed_runs.csv", index=False)
 
-    # ---- Wilcoxon + findings (computed before writing, rendered near the top) ---------------
+def _paper_wilcoxon(
+    df: pd.DataFrame, treatments: list[str], layouts: list[str], alpha: float
+) -> pd.DataFrame:
+    """The Wilcoxon tests of the paper's pairs present in the results (empty: none)."""
     pairs = st.paper_pairs(treatments, layouts)
-    wil = st.wilcoxon_pairs(df, pairs, alpha=alpha) if pairs else pd.DataFrame()
+    return st.wilcoxon_pairs(df, pairs, alpha=alpha) if pairs else pd.DataFrame()
+
+
+def _findings_section(inp: _Inputs) -> list[str]:
+    """The verdict on each of the paper's findings; writes the Wilcoxon and findings tables."""
+    wil = inp.wilcoxon
     findings = st.evaluate_findings(
-        wil if not wil.empty else pd.DataFrame(columns=["finding", "p_value"]), alpha=alpha
+        wil if not wil.empty else pd.DataFrame(columns=["finding", "p_value"]), alpha=inp.alpha
     )
     for i, r in findings.iterrows():
         if r["n_pairs"] == 0:
-            findings.loc[i, "reason"] = _finding_requirement(r["finding"], treatments, layouts)
-    wil.to_csv(tables / "wilcoxon.csv", index=False)
-    findings.to_csv(tables / "findings.csv", index=False)
-
-    md += ["## Findings", ""]
+            findings.loc[i, "reason"] = _finding_requirement(
+                r["finding"], inp.treatments, inp.layouts
+            )
+    wil.to_csv(inp.tables / "wilcoxon.csv", index=False)
+    findings.to_csv(inp.tables / "findings.csv", index=False)
+    md = ["## Findings", ""]
     md.append(
         "The paper's three findings, tested here by Wilcoxon signed-rank tests on the pairs "
-        f"below; p-values Holm-adjusted within each finding; α = {alpha}."
+        f"below; p-values Holm-adjusted within each finding; α = {inp.alpha}."
     )
     md.append("")
     for _, r in findings.iterrows():
@@ -418,132 +302,141 @@ def write_report(
             line += f" ({r['reason']}.)" if not r["n_tested"] else f" Note: {r['reason']}."
         md.append(line)
     md.append("")
+    return md
 
-    md += ["## Mean and median error per algorithm × layout × budget × sequence", ""]
+
+def _summary_section(inp: _Inputs) -> list[str]:
+    """Mean / median error per cell (with the hold column when references are given)."""
+    summary = st.summary_table(inp.df)
+    summary.to_csv(inp.tables / "summary.csv", index=False)
+    md = ["## Mean and median error per algorithm × layout × budget × sequence", ""]
     if summary.empty:
-        md += ["_No data._", ""]
-    else:
-        cell = summary.assign(
-            cell=summary["mean_error_mm"].map("{:.1f}".format)
-            + " / "
-            + summary["median_error_mm"].map("{:.1f}".format)
+        return [*md, "_No data._", ""]
+    cell = summary.assign(
+        cell=summary["mean_error_mm"].map("{:.1f}".format)
+        + " / "
+        + summary["median_error_mm"].map("{:.1f}".format)
+    )
+    piv = cell.pivot(index=["layout", "budget", "sequence"], columns="treatment", values="cell")
+    piv = piv[[t for t in inp.treatments if t in piv.columns]].fillna("–")
+    note = ""
+    if inp.references is not None and not inp.frames.empty:
+        hold = _hold_cells(inp.frames, inp.references)
+        piv = piv.reset_index().merge(hold, on=["layout", "sequence"], how="left")
+        piv = piv.set_index(["layout", "budget", "sequence"]).fillna("–")
+        note = (
+            " Last column: holding the runs' start pose on every frame (no tracking), "
+            "same frames; see the reference floors below."
         )
-        piv = cell.pivot(index=["layout", "budget", "sequence"], columns="treatment", values="cell")
-        piv = piv[[t for t in treatments if t in piv.columns]].fillna("–")
-        note = ""
-        if references is not None and not frames.empty:
-            hold = _hold_cells(frames, references)
-            piv = piv.reset_index().merge(hold, on=["layout", "sequence"], how="left")
-            piv = piv.set_index(["layout", "budget", "sequence"]).fillna("–")
-            note = (
-                " Last column: holding the runs' start pose on every frame (no tracking), "
-                "same frames; see the reference floors below."
-            )
-        md += [
-            "Cells: mean / median error per frame (mm) over all valid frames of all seeds "
-            "(`tables/summary.csv` also has counts, spread and wall time)." + note,
-            "",
-            markdown_table(piv.reset_index()),
-        ]
+    return [
+        *md,
+        "Cells: mean / median error per frame (mm) over all valid frames of all seeds "
+        "(`tables/summary.csv` also has counts, spread and wall time)." + note,
+        "",
+        markdown_table(piv.reset_index()),
+    ]
 
-    # ---- reference floors -------------------------------------------------------------------
-    if references is not None:
-        md += _reference_section(frames, references, tables)
 
-    # ---- Friedman / Holm ------------------------------------------------------------------
-    md += ["## Friedman test with Iman–Davenport correction and Holm post-hoc", ""]
+def _friedman_section(inp: _Inputs) -> list[str]:
+    """Friedman + Holm over all problems, then within each (layout, budget)."""
+    runs = inp.runs
+    md = ["## Friedman test with Iman–Davenport correction and Holm post-hoc", ""]
     blocks: list[tuple[str, pd.DataFrame]] = [("all layouts and budgets", runs)]
-    if len(layouts) * len(budgets) > 1:
-        for lay in layouts:
-            for b in budgets:
+    if len(inp.layouts) * len(inp.budgets) > 1:
+        for lay in inp.layouts:
+            for b in inp.budgets:
                 sel = runs[(runs["layout"] == lay) & (runs["budget"] == b)]
                 blocks.append((f"layout {lay}, budget {b}", sel))
     f_rows, rank_tabs, holm_tabs = [], [], []
     for name, sel in blocks:
-        row, ranks, ht, text = _friedman_block(sel, name, alpha)
+        row, ranks, ht, text = _friedman_block(sel, name, inp.alpha)
         f_rows.append(row)
         rank_tabs.append(ranks)
         holm_tabs.append(ht)
         md += [f"### {name[0].upper() + name[1:]}", "", text, ""]
-    pd.DataFrame(f_rows).to_csv(tables / "friedman.csv", index=False)
-    _concat(rank_tabs).to_csv(tables / "average_ranks.csv", index=False)
-    _concat(holm_tabs).to_csv(tables / "holm.csv", index=False)
+    pd.DataFrame(f_rows).to_csv(inp.tables / "friedman.csv", index=False)
+    _concat(rank_tabs).to_csv(inp.tables / "average_ranks.csv", index=False)
+    _concat(holm_tabs).to_csv(inp.tables / "holm.csv", index=False)
+    return md
 
-    md += ["## Wilcoxon signed-rank tests for the paper's pairs", ""]
+
+def _wilcoxon_section(inp: _Inputs) -> list[str]:
+    """Every Wilcoxon pair of the paper present in the results, unadjusted."""
+    wil = inp.wilcoxon
+    md = ["## Wilcoxon signed-rank tests for the paper's pairs", ""]
     if wil.empty:
-        md += [
-            "_No pair could be formed: "
-            + "; ".join(_finding_requirement(k, treatments, layouts) for k in st.FINDINGS)
-            + "._",
-            "",
-        ]
-    else:
-        show = wil[
-            [
-                "pair",
-                "n",
-                "r_plus",
-                "r_minus",
-                "statistic",
-                "p_value",
-                "median_diff_mm",
-                "better",
-                "significant",
-                "note",
-            ]
-        ]
-        md += [
-            "n: matched problems; R+: rank sum where the first member is better, R−: where "
-            "the second is; median diff = median(error first − error second), mm (negative: "
-            f"first better); two-sided p; significant at α = {alpha} (unadjusted).",
-            "",
-            markdown_table(show),
-        ]
-
-    # ---- figures --------------------------------------------------------------------------
-    md += ["## Figures", ""]
-    if frames.empty or frames["error_mm"].notna().sum() == 0:
-        md += ["_No valid error to plot._", ""]
-    else:
-        md += ["### Error per sequence and algorithm (paper Fig. 7)", ""]
-        for b in budgets:
-            p = _boxplots(frames, b, treatments, figures / f"boxplot_budget{b}.png")
-            md += [f"![Box plots, budget {b}](figures/{p.name})", ""]
-        b_top = budgets[-1]
-        p = _along_sequence(
-            frames, b_top, treatments, figures / "error_along_sequence.png", references
+        reasons = "; ".join(
+            _finding_requirement(k, inp.treatments, inp.layouts) for k in st.FINDINGS
         )
-        md += [
-            f"### Error along the sequence (budget {b_top}, mean over seeds)",
-            "",
-            f"![Error along the sequence](figures/{p.name})",
-            "",
+        return [*md, "_No pair could be formed: " + reasons + "._", ""]
+    show = wil[
+        [
+            "pair",
+            "n",
+            "r_plus",
+            "r_minus",
+            "statistic",
+            "p_value",
+            "median_diff_mm",
+            "better",
+            "significant",
+            "note",
         ]
-        md += ["### Precision/speed trade-off", ""]
-        if len(budgets) < 2:
-            md += [f"_Only one budget ({budgets[0]}): the curves are single points._", ""]
-        p = _tradeoff(runs, treatments, "budget", figures / "error_vs_budget.png")
-        md += [f"![Error vs budget](figures/{p.name})", ""]
-        p = _tradeoff(runs, treatments, "wall_s", figures / "error_vs_wall_time.png")
-        md += [f"![Error vs wall time](figures/{p.name})", ""]
+    ]
+    return [
+        *md,
+        "n: matched problems; R+: rank sum where the first member is better, R−: where "
+        "the second is; median diff = median(error first − error second), mm (negative: "
+        f"first better); two-sided p; significant at α = {inp.alpha} (unadjusted).",
+        "",
+        markdown_table(show),
+    ]
 
-    # ---- failures ---------------------------------------------------------------------------
-    md += ["## Failed runs", ""]
-    if failed.empty:
-        md += ["None.", ""]
-    else:
-        md += [
-            f"{len(failed)} run(s) raised; they are left out of every statistic above. Error: "
-            "the exception line of the recorded traceback.",
-            "",
-            markdown_table(
-                failed[["run_id", "algorithm", "layout", "budget", "sequence", "seed", "error"]]
-            ),
-        ]
 
-    path = out / "report.md"
-    path.write_text("\n".join(md), encoding="utf-8")
-    return path
+def _figures_section(inp: _Inputs) -> list[str]:
+    """Box plots per budget, error along the sequence, the precision/speed trade-off."""
+    frames, budgets, treatments, figures = inp.frames, inp.budgets, inp.treatments, inp.figures
+    md = ["## Figures", ""]
+    if frames.empty or frames["error_mm"].notna().sum() == 0:
+        return [*md, "_No valid error to plot._", ""]
+    md += ["### Error per sequence and algorithm (paper Fig. 7)", ""]
+    for b in budgets:
+        p = fig.boxplots(frames, b, treatments, figures / f"boxplot_budget{b}.png")
+        md += [f"![Box plots, budget {b}](figures/{p.name})", ""]
+    b_top = budgets[-1]
+    p = fig.error_along_sequence(
+        frames, b_top, treatments, figures / "error_along_sequence.png", inp.references
+    )
+    md += [
+        f"### Error along the sequence (budget {b_top}, mean over seeds)",
+        "",
+        f"![Error along the sequence](figures/{p.name})",
+        "",
+    ]
+    md += ["### Precision/speed trade-off", ""]
+    if len(budgets) < 2:
+        md += [f"_Only one budget ({budgets[0]}): the curves are single points._", ""]
+    p = fig.tradeoff(inp.runs, treatments, "budget", figures / "error_vs_budget.png")
+    md += [f"![Error vs budget](figures/{p.name})", ""]
+    p = fig.tradeoff(inp.runs, treatments, "wall_s", figures / "error_vs_wall_time.png")
+    md += [f"![Error vs wall time](figures/{p.name})", ""]
+    return md
+
+
+def _failed_section(inp: _Inputs) -> list[str]:
+    """The runs that raised, with the exception line of their traceback."""
+    md = ["## Failed runs", ""]
+    if inp.failed.empty:
+        return [*md, "None.", ""]
+    return [
+        *md,
+        f"{len(inp.failed)} run(s) raised; they are left out of every statistic above. Error: "
+        "the exception line of the recorded traceback.",
+        "",
+        markdown_table(
+            inp.failed[["run_id", "algorithm", "layout", "budget", "sequence", "seed", "error"]]
+        ),
+    ]
 
 
 def _tracked_references(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
