@@ -347,3 +347,42 @@ def test_a_worker_killed_is_recorded_and_the_pool_restarts(tmp_path: Path) -> No
     assert set(bad["sequence"]) == {"dying_sequence"}
     assert bad["traceback"].str.contains("worker process died").all()
     assert (df[df["status"] == "ok"]["sequence"] == "tiny").all()
+
+
+_TELLS = [0]
+
+
+def crash_mid_run(parametrization, budget=None, num_workers=1):
+    """A nevergrad OnePlusOne whose ``tell`` raises inside nevergrad once 45 evaluations have
+    been told since the test registered it: in the second frame of a budget-30 run."""
+    import nevergrad as ng
+
+    opt = ng.optimizers.OnePlusOne(parametrization, budget=budget, num_workers=num_workers)
+    real = opt._internal_tell_candidate
+
+    def tell(candidate, loss):
+        _TELLS[0] += 1
+        if _TELLS[0] > 45:
+            raise ArithmeticError("nevergrad blew up mid-run")
+        real(candidate, loss)
+
+    opt._internal_tell_candidate = tell
+    return opt
+
+
+def test_an_optimizer_crashing_inside_nevergrad_is_a_failed_run(tmp_path: Path) -> None:
+    import nevergrad as ng
+
+    ng.optimizers.registry["CrashMidRun"] = crash_mid_run
+    _TELLS[0] = 0
+    try:
+        grid = tiny_grid(algorithms=["ng:CrashMidRun", "apf"], seeds=1)
+        summary = rn.run_grid(grid, tmp_path, executor="serial", progress=False)
+    finally:
+        ng.optimizers.registry.pop("CrashMidRun")
+    assert (summary.completed, summary.failed) == (1, 1)
+    failed = st.failed_runs(rn.load_results(tmp_path))
+    assert list(failed["algorithm"]) == ["ng:CrashMidRun"]
+    assert failed["error"].iloc[0] == "ArithmeticError: nevergrad blew up mid-run"
+    assert _TELLS[0] == 46  # frame 0 (30 evaluations) ended, frame 1 crashed mid-frame
+    assert "nevergrad blew up mid-run" in (tmp_path / "bench.log").read_text(encoding="utf-8")

@@ -311,7 +311,7 @@ def test_wilcoxon_layout_pair_pairs_layouts_within_algorithm() -> None:
 def test_wilcoxon_degenerate_pairs() -> None:
     df = synthetic_results(algorithms={"x": 80.0, "y": 100.0}, n_failed=0)
     # identical copies -> all differences zero
-    twin = df[df["algorithm"] == "x"].assign(algorithm="x2")
+    twin = df[df["algorithm"] == "x"].assign(algorithm="x2", run_id=lambda d: d["run_id"] + "-2")
     both = pd.concat([df, twin], ignore_index=True)
     res = st.wilcoxon_pairs(
         both, [st.Pair("treatment", "x", "x2"), st.Pair("treatment", "x", "absent")]

@@ -5,6 +5,9 @@
 * ``run``, ``report``, ``list`` and the default job (no subcommand): benchmark grids of the
   optimizer zoo (:mod:`mocap_gym.bench.cli`).
 
+Errors of the command line (an unknown option, a value out of range) and bad input are one
+line on stderr and exit status 2, never a traceback.
+
 Each module exposes ``register_<name>(subparsers)``, which adds its subparser with
 ``func=cmd_<name>`` (namespace -> exit status); add a subcommand by registering it in
 :func:`build_parser`.
@@ -16,12 +19,20 @@ import argparse
 import sys
 
 
+class BenchParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr and exit status 2 (the
+    subcommands' parsers are of this class too)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from mocap_gym.bench import cli
     from mocap_gym.bench.cost import register_cost
     from mocap_gym.bench.perf import register_perf
 
-    parser = argparse.ArgumentParser(
+    parser = BenchParser(
         prog="python -m mocap_gym.bench",
         description="mocap_gym benchmarks. Without a subcommand: the quick preset of the "
         "optimizer comparison into ./mocap_gym_results, then its report.",
@@ -36,12 +47,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if args.command is None:
-        from mocap_gym.bench.cli import default_job
+    """Parse ``argv`` and run the subcommand; its exit status. Bad input (a ``ValueError`` or
+    an ``OSError`` such as a folder that cannot be written) is one line on stderr and 2."""
+    from mocap_gym.bench.cli import default_job, one_line
 
-        return int(default_job())
-    return int(args.func(args))
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command is None:
+            return int(default_job())
+        return int(args.func(args))
+    except (ValueError, OSError) as e:
+        print(f"error: {one_line(str(e))}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

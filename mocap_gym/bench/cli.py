@@ -71,9 +71,37 @@ def _console_logging() -> None:
     log.setLevel(logging.INFO)
 
 
+def one_line(msg: str) -> str:
+    """``msg`` on one line: its lines joined by "; " (a grid's list of problems, ...)."""
+    parts = [ln.strip().removeprefix("- ").strip() for ln in str(msg).splitlines()]
+    return "; ".join(p for p in parts if p).replace(":;", ":")
+
+
 def _error(msg: str) -> int:
-    print(f"error: {msg}", file=sys.stderr)
+    print(f"error: {one_line(msg)}", file=sys.stderr)
     return 2
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an int >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an int >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an int >= 1, got {value}")
+    return value
+
+
+def significance(text: str) -> float:
+    """argparse type: a significance level, a float in (0, 1)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1), got {text!r}") from None
+    if not 0.0 < value < 1.0:  # NaN fails too
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1), got {text}")
+    return value
 
 
 # --------------------------------------------------------------------------------------------
@@ -99,7 +127,10 @@ def register_run(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="results folder")
     p.add_argument("--executor", choices=EXECUTORS, default="process", help="where runs execute")
     p.add_argument(
-        "--workers", type=int, default=None, help="processes / dask workers (default: all cores)"
+        "--workers",
+        type=positive_int,
+        default=None,
+        help="processes / dask workers (default: all cores)",
     )
     p.add_argument(
         "--scheduler",
@@ -220,7 +251,7 @@ def register_report(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--report-dir", type=Path, default=None, help="where to write (default DIR/report)"
     )
-    p.add_argument("--alpha", type=float, default=0.05, help="significance level")
+    p.add_argument("--alpha", type=significance, default=0.05, help="significance level, in (0, 1)")
     p.add_argument("--title", default=None, help="title of the report")
     p.add_argument(
         "--no-references",
@@ -278,25 +309,36 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     from mocap_gym.bench import stats
     from mocap_gym.bench.report import markdown_table, write_report
-    from mocap_gym.bench.runner import load_results, read_grid_json
+    from mocap_gym.bench.runner import GRID_JSON, read_grid_json, scan_results
 
     try:
-        df = load_results(args.dir)
+        if read_grid_json(args.dir) is None:
+            raise ValueError(f"{str(args.dir)!r} holds no {GRID_JSON}: not a results folder")
+        stored = scan_results(args.dir)
     except ValueError as e:
         return _error(str(e))
+    for line in stored.problems:
+        print(f"warning: {line}", file=sys.stderr)
+    df = stored.table
     if df.empty:
-        return _error(f"{args.dir} holds no finished runs yet")
+        left_out = f" ({len(stored.problems)} file(s) left out)" if stored.problems else ""
+        return _error(f"{args.dir} holds no finished runs yet{left_out}")
     meta = read_grid_json(args.dir) or {}
-    name = meta.get("grid", {}).get("name", "")
+    grid = meta.get("grid")
+    name = grid.get("name", "") if isinstance(grid, dict) else ""
     title = args.title or (f"mocap_gym benchmark: grid {name!r}" if name else "mocap_gym benchmark")
     refs = None if args.no_references else _references(df, meta)
-    path = write_report(
-        df,
-        args.report_dir or Path(args.dir) / "report",
-        title=title,
-        alpha=args.alpha,
-        references=refs,
-    )
+    try:
+        path = write_report(
+            df,
+            args.report_dir or Path(args.dir) / "report",
+            title=title,
+            alpha=args.alpha,
+            references=refs,
+            left_out=stored.problems,
+        )
+    except (ValueError, OSError) as e:
+        return _error(str(e))
     runs = stats.run_summary(df)
     if not runs.empty:
         pivot = (

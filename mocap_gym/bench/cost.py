@@ -13,10 +13,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+from mocap_gym.bench.cli import one_line, positive_int
 
 
 def measure_cells(grid, sample_frames: int = 3, sequence_ref: str | None = None) -> list[dict]:
@@ -87,10 +90,12 @@ def register_cost(sub) -> None:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--preset", help="a shipped grid (see `list presets`)")
     src.add_argument("--config", type=Path, help="a grid file (.toml, .yaml)")
-    p.add_argument("--cores", type=int, default=40, help="cores to project onto (default 40)")
-    p.add_argument("--sample-frames", type=int, default=3, help="frames tracked per cell")
+    p.add_argument(
+        "--cores", type=positive_int, default=40, help="cores to project onto (default 40)"
+    )
+    p.add_argument("--sample-frames", type=positive_int, default=3, help="frames tracked per cell")
     p.add_argument("--sequence", default=None, help="the grid sequence to sample (default: first)")
-    p.add_argument("--frames-per-sequence", type=int, default=None)
+    p.add_argument("--frames-per-sequence", type=positive_int, default=None)
     p.add_argument("--json", type=Path, default=None, help="write cells and projection here")
     p.set_defaults(func=cmd_cost)
 
@@ -103,10 +108,7 @@ def cmd_cost(args: argparse.Namespace) -> int:
         grid = Grid.preset(args.preset) if args.preset else Grid.load(args.config)
         grid.validate()
     except (GridError, ValueError) as e:
-        print(f"error: {e}")
-        return 2
-    if args.cores < 1:
-        print("error: --cores must be >= 1")
+        print(f"error: {one_line(str(e))}", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
     cells = measure_cells(grid, args.sample_frames, args.sequence)

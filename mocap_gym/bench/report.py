@@ -25,6 +25,7 @@ the report says why.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -166,6 +167,7 @@ def write_report(
     title: str = "mocap_gym benchmark report",
     alpha: float = 0.05,
     references: pd.DataFrame | None = None,
+    left_out: Sequence[str] = (),
 ) -> Path:
     """Write the benchmark report for the results ``df`` into ``out_dir``.
 
@@ -177,6 +179,8 @@ def write_report(
         references: per-frame reference floors of the grid's sequences
             (:func:`mocap_gym.bench.reference.reference_table`), or None to leave their
             section out.
+        left_out: one line per results file left out of ``df`` and why
+            (:attr:`mocap_gym.bench.runner.StoredResults.problems`), listed under Data.
 
     Returns:
         Path of ``out_dir/report.md``. Tables go to ``out_dir/tables``, figures to
@@ -190,7 +194,7 @@ def write_report(
     out = Path(out_dir)
     inp = _prepare(df, out, alpha, references)
     md: list[str] = [f"# {title}", ""]
-    md += _data_section(inp)
+    md += _data_section(inp, left_out)
     md += _findings_section(inp)
     md += _summary_section(inp)
     if references is not None:
@@ -235,7 +239,7 @@ def _prepare(df: pd.DataFrame, out: Path, alpha: float, references: pd.DataFrame
     )
 
 
-def _data_section(inp: _Inputs) -> list[str]:
+def _data_section(inp: _Inputs, left_out: Sequence[str] = ()) -> list[str]:
     """What the results hold, and the units of the analysis; writes runs and failed runs."""
     inp.runs.to_csv(inp.tables / "runs.csv", index=False)
     inp.failed.to_csv(inp.tables / "failed_runs.csv", index=False)
@@ -258,6 +262,14 @@ def _data_section(inp: _Inputs) -> list[str]:
         "sequences and seeds as in the paper. Tables in full: `tables/*.csv`.",
         "",
     ]
+    if left_out:
+        md += [
+            f"**{len(left_out)} results file(s) left out** (damaged, foreign or duplicates; a "
+            "run is counted once):",
+            "",
+            *[f"- {_fmt(line)}" for line in left_out],
+            "",
+        ]
     if inp.runs.empty:
         md += ["**No successful run: nothing to analyse.**", ""]
     return md

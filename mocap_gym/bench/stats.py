@@ -43,19 +43,24 @@ from mocap_gym.bench.nonparametric import (
     wilcoxon_signed_rank,
 )
 from mocap_gym.bench.schema import (
+    DEFAULT_PROTOCOL,
     PROBLEM_KEYS,
+    PROTOCOL,
     REQUIRED_COLUMNS,
     RUN_KEYS,
     failed_runs,
     ok_frames,
+    results_problems,
     validate_results,
 )
 
 __all__ = [
+    "DEFAULT_PROTOCOL",
     "FINDINGS",
     "HIERARCHICAL_COUNTERPART",
     "PF_COUNTERPART",
     "PROBLEM_KEYS",
+    "PROTOCOL",
     "REQUIRED_COLUMNS",
     "RUN_KEYS",
     "FriedmanResult",
@@ -71,6 +76,7 @@ __all__ = [
     "order_algorithms",
     "paper_pairs",
     "problem_table",
+    "results_problems",
     "run_summary",
     "summary_table",
     "treatment_labels",
