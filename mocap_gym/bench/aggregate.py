@@ -19,7 +19,7 @@ from collections.abc import Iterable
 
 import pandas as pd
 
-from mocap_gym.bench.schema import PROBLEM_KEYS, RUN_KEYS, ok_frames
+from mocap_gym.bench.schema import DEFAULT_PROTOCOL, PROBLEM_KEYS, PROTOCOL, RUN_KEYS, ok_frames
 
 __all__ = [
     "order_algorithms",
@@ -35,18 +35,25 @@ _CANONICAL_ORDER = ("apf", "psapf", "cmaes", "h-cmaes", "de", "h-de", "pso", "h-
 
 def treatment_labels(df: pd.DataFrame) -> pd.Series:
     """Treatment label per row: the algorithm name, or ``name[options]`` when that algorithm
-    appears with several ``options`` strings (so distinct settings are never pooled)."""
+    appears with several ``options`` strings (so distinct settings are never pooled); followed
+    by ``@protocol`` when the results hold several protocols (``cmaes@fair``)."""
     n_opts = df.groupby("algorithm")["options"].transform("nunique")
     plain = df["algorithm"].astype(str)
-    return plain.where(n_opts <= 1, plain + "[" + df["options"].astype(str) + "]")
+    labels = plain.where(n_opts <= 1, plain + "[" + df["options"].astype(str) + "]")
+    if PROTOCOL in df.columns:
+        protocol = df[PROTOCOL].fillna(DEFAULT_PROTOCOL).astype(str)
+        if protocol.nunique() > 1:
+            labels = labels + "@" + protocol
+    return labels
 
 
 def order_algorithms(names: Iterable[str]) -> list[str]:
     """Sort treatment names: the paper's order (apf, psapf, cmaes, h-cmaes, de, h-de, pso,
-    h-pso) first, then any other name alphabetically; ``name[options]`` follows ``name``."""
+    h-pso) first, then any other name alphabetically; ``name[options]`` and ``name@protocol``
+    follow ``name``."""
 
     def key(name: str) -> tuple[int, str]:
-        base = name.split("[", 1)[0]
+        base = name.split("[", 1)[0].split("@", 1)[0]
         rank = _CANONICAL_ORDER.index(base) if base in _CANONICAL_ORDER else len(_CANONICAL_ORDER)
         return rank, name
 

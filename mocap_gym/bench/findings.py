@@ -20,6 +20,7 @@ import pandas as pd
 
 from mocap_gym.bench.aggregate import order_algorithms, problem_table, run_summary
 from mocap_gym.bench.nonparametric import holm_adjust, wilcoxon_signed_rank
+from mocap_gym.bench.schema import DEFAULT_PROTOCOL, PROTOCOL, protocols, validate_results
 
 __all__ = [
     "FINDINGS",
@@ -27,6 +28,7 @@ __all__ = [
     "PF_COUNTERPART",
     "Pair",
     "evaluate_findings",
+    "findings_by_protocol",
     "paper_pairs",
     "wilcoxon_pairs",
 ]
@@ -266,3 +268,71 @@ def evaluate_findings(wilcoxon: pd.DataFrame, alpha: float = 0.05) -> pd.DataFra
             row["reason"] = "; ".join(reasons)
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _holm_within_findings(wilcoxon: pd.DataFrame) -> pd.Series:
+    """Holm-adjusted p of each tested pair within its finding (NaN: untested or no finding),
+    as :func:`evaluate_findings` adjusts them."""
+    out = pd.Series(np.nan, index=wilcoxon.index, dtype=np.float64)
+    for key in FINDINGS:
+        tested = wilcoxon.index[(wilcoxon["finding"] == key) & wilcoxon["p_value"].notna()]
+        if len(tested):
+            out[tested] = holm_adjust(wilcoxon.loc[tested, "p_value"].to_numpy())
+    return out
+
+
+def findings_by_protocol(
+    df: pd.DataFrame, alpha: float = 0.05
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The paper's findings tested within each tracking protocol of the results.
+
+    The results are split by their ``protocol`` column (results without one are one protocol,
+    :data:`~mocap_gym.bench.schema.DEFAULT_PROTOCOL`); on each part the paper's pairs present
+    are tested (:func:`paper_pairs`, :func:`wilcoxon_pairs`) and each finding gets its verdict
+    (:func:`evaluate_findings`: holds, contradicted, not significant, partly, not testable).
+
+    Args:
+        df: results, one row per (run, frame) (schema: :mod:`mocap_gym.bench.schema`).
+        alpha: significance level of the Holm-adjusted p-values.
+
+    Returns:
+        ``(findings, pairs)``. ``findings``: one row per (finding, protocol) with the columns
+        of :func:`evaluate_findings` plus ``protocol`` and ``median_diff_mm``, the median over
+        the finding's tested pairs of each pair's median difference error_a − error_b in mm
+        (negative: the finding's direction), in :data:`FINDINGS` order then protocol order.
+        ``pairs``: the :func:`wilcoxon_pairs` rows of every protocol with ``protocol`` and
+        ``p_holm`` (adjusted within the finding and protocol) columns.
+
+    Raises:
+        ValueError: ``df`` does not follow the results schema.
+    """
+    df = validate_results(df)
+    if PROTOCOL not in df.columns:
+        df = df.assign(**{PROTOCOL: DEFAULT_PROTOCOL})
+    verdicts, pairs = [], []
+    for protocol in protocols(df):
+        part = df[df[PROTOCOL] == protocol]
+        runs = run_summary(part)
+        present = runs["treatment"].unique() if not runs.empty else []
+        layouts = runs["layout"].unique() if not runs.empty else []
+        wanted = paper_pairs(present, layouts)
+        wil = wilcoxon_pairs(part, wanted, alpha=alpha) if wanted else pd.DataFrame()
+        if wil.empty:
+            wil = pd.DataFrame(columns=["finding", "p_value", "median_diff_mm"])
+        wil = wil.assign(protocol=protocol, p_holm=_holm_within_findings(wil))
+        found = evaluate_findings(wil, alpha=alpha)
+        tested = wil[wil["p_value"].notna()]
+        median = tested.groupby("finding")["median_diff_mm"].median()
+        found.insert(2, "protocol", protocol)
+        found["median_diff_mm"] = found["finding"].map(median).astype(np.float64)
+        verdicts.append(found)
+        pairs.append(wil)
+    if not verdicts:
+        return pd.DataFrame(), pd.DataFrame()
+    order = {key: i for i, key in enumerate(FINDINGS)}
+    table = pd.concat(verdicts, ignore_index=True)
+    table = table.sort_values("finding", key=lambda s: s.map(order), kind="stable")
+    pairs = [p for p in pairs if not p.empty]
+    return table.reset_index(drop=True), (
+        pd.concat(pairs, ignore_index=True) if pairs else pd.DataFrame()
+    )

@@ -155,7 +155,9 @@ class _Inputs:
     sequences: list[str]
     seeds: list[int]
     alpha: float
-    wilcoxon: pd.DataFrame  # the paper's pairs present (empty: none), see _paper_wilcoxon
+    protocols: list[str]
+    wilcoxon: pd.DataFrame  # the paper's pairs present (empty: none), per protocol if several
+    by_protocol: pd.DataFrame | None  # findings x protocol when there are several protocols
     references: pd.DataFrame | None
     tables: Path
     figures: Path
@@ -221,6 +223,11 @@ def _prepare(df: pd.DataFrame, out: Path, alpha: float, references: pd.DataFrame
     have = not runs.empty
     treatments = st.order_algorithms(runs["treatment"]) if have else []
     layouts = sorted(runs["layout"].unique()) if have else []
+    protocols = st.protocols(df)
+    if len(protocols) > 1:
+        by_protocol, wilcoxon = st.findings_by_protocol(df, alpha=alpha)
+    else:
+        by_protocol, wilcoxon = None, _paper_wilcoxon(df, treatments, layouts, alpha)
     return _Inputs(
         df=df,
         frames=frames,
@@ -232,7 +239,9 @@ def _prepare(df: pd.DataFrame, out: Path, alpha: float, references: pd.DataFrame
         sequences=sorted(runs["sequence"].unique()) if have else [],
         seeds=sorted(int(s) for s in runs["seed"].unique()) if have else [],
         alpha=alpha,
-        wilcoxon=_paper_wilcoxon(df, treatments, layouts, alpha),
+        protocols=protocols,
+        wilcoxon=wilcoxon,
+        by_protocol=by_protocol,
         references=references,
         tables=tables,
         figures=figures,
@@ -254,6 +263,11 @@ def _data_section(inp: _Inputs, left_out: Sequence[str] = ()) -> list[str]:
         f"- layouts (DOF): {', '.join(inp.layouts) or '–'}; budgets (evaluations per frame): "
         f"{', '.join(map(str, inp.budgets)) or '–'}",
         f"- sequences: {', '.join(inp.sequences) or '–'}; seeds: {len(inp.seeds)}",
+        *(
+            [f"- tracking protocols: {', '.join(inp.protocols)}"]
+            if st.PROTOCOL in inp.df.columns
+            else []
+        ),
         "",
         "Units: errors in mm (paper Eq. 20), lower is better. A run's error is the mean over "
         "its frames with valid ground truth. The Friedman/Holm block and the Wilcoxon unit of "
@@ -285,6 +299,8 @@ def _paper_wilcoxon(
 
 def _findings_section(inp: _Inputs) -> list[str]:
     """The verdict on each of the paper's findings; writes the Wilcoxon and findings tables."""
+    if inp.by_protocol is not None:
+        return _protocol_findings_section(inp)
     wil = inp.wilcoxon
     findings = st.evaluate_findings(
         wil if not wil.empty else pd.DataFrame(columns=["finding", "p_value"]), alpha=inp.alpha
@@ -315,6 +331,43 @@ def _findings_section(inp: _Inputs) -> list[str]:
         md.append(line)
     md.append("")
     return md
+
+
+def _protocol_findings_section(inp: _Inputs) -> list[str]:
+    """Several protocols: the table finding × protocol, each finding tested within each."""
+    table = inp.by_protocol
+    inp.wilcoxon.to_csv(inp.tables / "wilcoxon.csv", index=False)
+    table.to_csv(inp.tables / "findings.csv", index=False)
+
+    def cell(r: pd.Series) -> str:
+        if not r["n_tested"]:
+            return str(r["verdict"])
+        return (
+            f"{r['verdict']} (Holm p ≤ {_p(r['max_p_holm'])}, "
+            f"median diff {_fmt(float(r['median_diff_mm']))} mm)"
+        )
+
+    wide = (
+        table.assign(cell=table.apply(cell, axis=1))
+        .pivot(index="finding", columns="protocol", values="cell")
+        .reindex(index=list(st.FINDINGS), columns=inp.protocols)
+    )
+    wide.index = [st.FINDINGS[k] for k in wide.index]
+    wide = wide.rename_axis("finding").reset_index()
+    return [
+        "## Findings across tracking protocols",
+        "",
+        f"The results hold {len(inp.protocols)} tracking protocols; each of the paper's "
+        "three findings is tested within each protocol by Wilcoxon signed-rank tests on its "
+        "pairs, p-values Holm-adjusted within the finding and protocol; "
+        f"α = {inp.alpha}. Cell: the verdict, the largest Holm p of the finding's pairs and "
+        "the median over its pairs of the median difference error(first) − error(second) in "
+        "mm (negative: the finding's direction). Algorithms elsewhere in the report are "
+        "labelled `name@protocol`. Pairs: `tables/wilcoxon.csv`; verdicts: "
+        "`tables/findings.csv`.",
+        "",
+        markdown_table(wide.fillna("–")),
+    ]
 
 
 def _summary_section(inp: _Inputs) -> list[str]:
@@ -383,6 +436,7 @@ def _wilcoxon_section(inp: _Inputs) -> list[str]:
         return [*md, "_No pair could be formed: " + reasons + "._", ""]
     show = wil[
         [
+            *(["protocol"] if inp.by_protocol is not None else []),
             "pair",
             "n",
             "r_plus",

@@ -39,6 +39,7 @@ __all__ = [
     "RUN_KEYS",
     "failed_runs",
     "ok_frames",
+    "protocols",
     "results_problems",
     "validate_results",
 ]
@@ -240,6 +241,16 @@ def _repeat_problems(out: pd.DataFrame) -> list[str]:
         if dup.any():
             problems.append(f"{what}: {_example(runs, dup)}: a run counted twice?")
     return problems
+
+
+def protocols(df: pd.DataFrame) -> list[str]:
+    """The tracking protocols of the results, sorted: the ``protocol`` column's values, or
+    ``[DEFAULT_PROTOCOL]`` for results without one (empty results: none)."""
+    if df.empty:
+        return []
+    if PROTOCOL not in df.columns:
+        return [DEFAULT_PROTOCOL]
+    return sorted(set(df[PROTOCOL].fillna(DEFAULT_PROTOCOL).astype(str)))
 
 
 def ok_frames(df: pd.DataFrame) -> pd.DataFrame:

@@ -30,6 +30,7 @@ from mocap_gym.bench.findings import (
     PF_COUNTERPART,
     Pair,
     evaluate_findings,
+    findings_by_protocol,
     paper_pairs,
     wilcoxon_pairs,
 )
@@ -50,6 +51,7 @@ from mocap_gym.bench.schema import (
     RUN_KEYS,
     failed_runs,
     ok_frames,
+    protocols,
     results_problems,
     validate_results,
 )
@@ -69,6 +71,7 @@ __all__ = [
     "SignedRankResult",
     "evaluate_findings",
     "failed_runs",
+    "findings_by_protocol",
     "friedman_iman_davenport",
     "holm_adjust",
     "holm_vs_control",
@@ -76,6 +79,7 @@ __all__ = [
     "order_algorithms",
     "paper_pairs",
     "problem_table",
+    "protocols",
     "results_problems",
     "run_summary",
     "summary_table",

@@ -1,0 +1,96 @@
+"""The paper's findings across tracking protocols: findings_by_protocol and its report table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mocap_gym.bench import stats as st
+from mocap_gym.bench.report import write_report
+from tests.bench_synthetic import SYNTHETIC_MEANS, synthetic_results
+
+
+def two_protocols() -> pd.DataFrame:
+    """Under "paper" the paper's ordering; under "fair" hierarchical is planted worse than
+    holistic for every EA (finding iii reversed), the rest unchanged."""
+    kw = dict(budgets=(500,), sequences=("S1_walking", "S2_boxing"), n_failed=0)
+    paper = synthetic_results(**kw).assign(protocol="paper")
+    reversed_means = dict(SYNTHETIC_MEANS)
+    for ea in ("cmaes", "de", "pso"):
+        reversed_means[f"h-{ea}"] = reversed_means[ea] + 6.0
+    reversed_means["psapf"] = 130.0  # keeps finding (i): every EA still beats its PF
+    fair = synthetic_results(algorithms=reversed_means, rng_seed=1, **kw)
+    fair = fair.assign(protocol="fair", run_id=fair["run_id"] + "-fair")
+    return pd.concat([paper, fair], ignore_index=True)
+
+
+@pytest.fixture(scope="module")
+def by_protocol() -> tuple[pd.DataFrame, pd.DataFrame]:
+    return st.findings_by_protocol(two_protocols())
+
+
+def test_a_finding_holds_in_one_protocol_and_is_contradicted_in_the_other(by_protocol) -> None:
+    table, pairs = by_protocol
+    v = table.set_index(["finding", "protocol"])["verdict"]
+    assert v["hierarchical_beats_holistic", "paper"] == "holds"
+    assert v["hierarchical_beats_holistic", "fair"] == "contradicted"
+    assert v["ea_beats_pf", "paper"] == v["ea_beats_pf", "fair"] == "holds"
+    assert v["dof39_beats_dof28", "paper"] == v["dof39_beats_dof28", "fair"] == "holds"
+    assert list(table["finding"].drop_duplicates()) == list(st.FINDINGS)
+    # the median difference has the planted sign: h-x − x < 0 under paper, > 0 under fair
+    m = table.set_index(["finding", "protocol"])["median_diff_mm"]
+    assert m["hierarchical_beats_holistic", "paper"] < -5.0
+    assert m["hierarchical_beats_holistic", "fair"] > 3.0
+
+
+def test_each_protocol_is_tested_on_its_own_runs(by_protocol) -> None:
+    table, pairs = by_protocol
+    df = two_protocols()
+    for protocol in ("paper", "fair"):
+        alone = df[df["protocol"] == protocol].drop(columns="protocol")
+        w = st.wilcoxon_pairs(alone, st.paper_pairs(alone["algorithm"].unique()))
+        mine = pairs[pairs["protocol"] == protocol].reset_index(drop=True)
+        np.testing.assert_allclose(mine["p_value"], w["p_value"])
+        np.testing.assert_allclose(mine["median_diff_mm"], w["median_diff_mm"])
+        ev = st.evaluate_findings(w).set_index("finding")
+        got = table[table["protocol"] == protocol].set_index("finding")
+        assert (got["verdict"] == ev["verdict"]).all()
+        np.testing.assert_allclose(got["max_p_holm"], ev["max_p_holm"])
+        # p_holm per pair is Holm within the finding
+        for key in st.FINDINGS:
+            sub = mine[mine["finding"] == key]
+            np.testing.assert_allclose(sub["p_holm"], st.holm_adjust(sub["p_value"].to_numpy()))
+
+
+def test_results_without_protocol_are_one_protocol_named_paper() -> None:
+    df = synthetic_results(budgets=(500,), sequences=("S1_walking",), n_failed=0)
+    table, _ = st.findings_by_protocol(df)
+    assert set(table["protocol"]) == {"paper"} and len(table) == 3
+    assert st.protocols(df) == ["paper"]
+    assert set(st.treatment_labels(df)) == set(SYNTHETIC_MEANS)
+
+
+def test_report_adds_the_finding_by_protocol_table(tmp_path: Path) -> None:
+    md = write_report(two_protocols(), tmp_path).read_text(encoding="utf-8")
+    assert "## Findings across tracking protocols" in md
+    assert "| finding | fair | paper |" in md
+    (row,) = [ln for ln in md.splitlines() if ln.startswith("| hierarchical beats holistic")]
+    fair, paper = row.split(" | ")[1:3]
+    assert fair.startswith("contradicted (Holm p ≤ ") and " mm)" in fair
+    assert paper.startswith("holds (Holm p ≤ ")
+    assert "- tracking protocols: fair, paper" in md
+    assert "| h-cmaes@fair |" in md or "h-cmaes@fair" in md  # labels carry the protocol
+    wil = pd.read_csv(tmp_path / "tables" / "wilcoxon.csv")
+    assert set(wil["protocol"]) == {"fair", "paper"}
+    assert len(pd.read_csv(tmp_path / "tables" / "findings.csv")) == 6
+
+
+def test_one_protocol_column_leaves_the_report_as_it_was(tmp_path: Path) -> None:
+    df = synthetic_results(budgets=(500,), sequences=("S1_walking",), n_failed=1)
+    old = write_report(df, tmp_path / "old").read_text(encoding="utf-8")
+    new = write_report(df.assign(protocol="paper"), tmp_path / "new").read_text(encoding="utf-8")
+    added = "- tracking protocols: paper\n"
+    assert added in new and new.replace(added, "") == old
