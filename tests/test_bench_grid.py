@@ -158,7 +158,11 @@ def test_budget_below_an_optimizers_minimum(dummy: str) -> None:
     # the hierarchical APF splits the budget over 6 steps: 30 → 5 per step < 10
     with pytest.raises(GridError, match=r"'h-apf'.*budget 30.*APF needs budget >= 10"):
         _grid(algorithms=["h-apf"], budgets=[30]).validate()
-    _grid(algorithms=["h-apf"], budgets=[60]).validate()
+    _grid(algorithms=["h-apf"], budgets=[60], protocols=["paper"]).validate()
+    # fair pays the start pose's evaluation from the budget: 59 left, 9 for the first step
+    with pytest.raises(GridError, match=r"'h-apf'.*budget 60.*fair.*APF needs budget >= 10"):
+        _grid(algorithms=["h-apf"], budgets=[60], protocols=["fair"]).validate()
+    _grid(algorithms=["h-apf"], budgets=[61], protocols=["fair"]).validate()
 
 
 def test_unknown_sequence_and_other_problems_reported_together(dummy: str) -> None:

@@ -19,6 +19,7 @@ A protocol is frozen data with a TOML form (``Protocol.from_toml`` / :func:`load
     split = "even"              # "even" | "dof" | "adaptive"
     prediction = "none"         # "none" | "root" | "all"
     prediction_damping = 0.5
+    prediction_window = 4       # frames the velocity is fitted over
 
     [rules.default]             # every optimizer family, unless overridden below
     init = "gaussian"           # "default" | "gaussian" | "uniform"
@@ -229,6 +230,9 @@ class Protocol:
             or ``"all"`` (plus ``prediction_damping`` × the last velocity of the root
             translation, or of every DOF).
         prediction_damping: the velocity factor of ``prediction``, in [0, 1].
+        prediction_window: the velocity is the least-squares slope of the last
+            ``prediction_window`` estimates (2: their difference, constant velocity; more frames
+            average out the estimates' jitter).
         rules: family → :class:`SearchRules`; ``"default"`` applies to families not listed.
     """
 
@@ -244,6 +248,7 @@ class Protocol:
     split: str = "even"
     prediction: str = "none"
     prediction_damping: float = 1.0
+    prediction_window: int = 2
     rules: Mapping[str, SearchRules] = dataclasses.field(
         default_factory=lambda: {"default": SearchRules()}
     )
@@ -268,6 +273,9 @@ class Protocol:
         if d > 1:
             raise _bad("prediction_damping", "a number in [0, 1]", d)
         set_(self, "prediction_damping", d)
+        w = self.prediction_window
+        if isinstance(w, bool) or not isinstance(w, int) or not 2 <= w <= 100:
+            raise _bad("prediction_window", "an int in [2, 100] (frames)", w)
         if not isinstance(self.rules, Mapping):
             raise _bad("rules", "a table of family -> rules", self.rules)
         rules: dict[str, SearchRules] = {}

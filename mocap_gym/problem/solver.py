@@ -220,8 +220,11 @@ class FrameSolver:
         if p.prediction == "none" or len(self._history) < 2:
             # (the history holds the estimates of the last frames solved in a row)
             return np.asarray(estimate, dtype=np.float64).copy()
-        prev, last = self._history[-2], self._history[-1]
-        step = p.prediction_damping * (last - prev)
+        hist = np.asarray(self._history)  # (k, 51), oldest first
+        t = np.arange(len(hist), dtype=np.float64)
+        t -= t.mean()
+        slope = (t[:, None] * (hist - hist.mean(axis=0))).sum(axis=0) / (t * t).sum()
+        step = p.prediction_damping * slope
         if p.prediction == "root":
             mask = np.zeros(51, dtype=bool)
             mask[:3] = True
@@ -288,7 +291,8 @@ class FrameSolver:
         if self._carries():
             state = opt.warm_state() if hasattr(opt, "warm_state") else None
             self._warm = None if state is None else (state, problem.start_pose.copy())
-        self._history = [*self._history[-1:], estimate.copy()]
+        keep = self.protocol.prediction_window - 1
+        self._history = [*self._history[-keep:], estimate.copy()]
         self._last_frame = problem.frame
         return estimate, kept
 
@@ -337,9 +341,17 @@ def validate_algorithm(
     solver = FrameSolver(_LayoutOnly(lay), algorithm, budget, p, options)  # type: ignore[arg-type]
     blocks = solver.spec.blocks(lay)
     if blocks is not None:
+        import optimizers
+
         shares = apportion(solver.optimizer_budget, [1.0] * len(blocks))
         if min(shares) < 1:
             raise ValueError(
                 f"the hierarchy's {len(blocks)} steps get less than one evaluation each; raise "
                 "the budget"
+            )
+        # each step's optimizer with the budget an even split gives it
+        for block, share in zip(blocks, shares, strict=True):
+            n = len(block)
+            optimizers.make(
+                solver.spec.base, dim=n, budget=share, rng=0, x0=np.zeros(n), **solver.options
             )
