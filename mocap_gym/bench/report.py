@@ -196,6 +196,7 @@ def write_report(
     out = Path(out_dir)
     inp = _prepare(df, out, alpha, references)
     md: list[str] = [f"# {title}", ""]
+    md += _protocol_lines(inp)
     md += _data_section(inp, left_out)
     md += _findings_section(inp)
     md += _summary_section(inp)
@@ -246,6 +247,19 @@ def _prepare(df: pd.DataFrame, out: Path, alpha: float, references: pd.DataFrame
         tables=tables,
         figures=figures,
     )
+
+
+def _protocol_lines(inp: _Inputs) -> list[str]:
+    """The first lines: the tracking protocol(s) the results were measured under."""
+    from mocap_gym.problem import PROTOCOLS
+
+    names = inp.protocols or ["paper"]
+    lines = []
+    for name in names:
+        known = PROTOCOLS.get(name)
+        what = known.description if known else "a custom protocol (its content is in grid.json)"
+        lines.append(f"**Tracking protocol `{name}`**: {what} (`docs/protocols.md`).")
+    return [*lines, ""]
 
 
 def _data_section(inp: _Inputs, left_out: Sequence[str] = ()) -> list[str]:
