@@ -250,8 +250,8 @@ def test_run_ids_and_seeds_are_stable(dummy: str) -> None:
     assert a.run_id == b.run_id and a.options == '{"CR":0.5,"F":0.4}'
 
 
-GOLDEN_RUN_ID = "d413ea28f1daffd2"
-GOLDEN_RNG_SEED = 2701998882085890929
+GOLDEN_RUN_ID = "a17cd88a1ed0abe6"  # the protocol (fair, by content) is part of the identity
+GOLDEN_RNG_SEED = 5599173990912811477
 
 
 def test_hierarchical_prefix() -> None:

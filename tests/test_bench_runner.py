@@ -94,7 +94,8 @@ def test_results_follow_the_schema(reference: pd.DataFrame) -> None:
     assert (df["status"] == "ok").all() and (df["traceback"] == "").all()
     assert set(df["algorithm"]) == {"apf", "cmaes"} and set(df["seed"]) == {0, 1}
     assert (df["evaluations"] == 30).all()
-    assert np.isfinite(df["error_mm"]).all() and (df["error_mm"] > 0).all()
+    # >= 0: under the default protocol (fair) a frame whose start pose fits best keeps it
+    assert np.isfinite(df["error_mm"]).all() and (df["error_mm"] >= 0).all()
     assert df.groupby("run_id")["frame"].apply(list).map(lambda f: f == [0, 1]).all()
 
 
@@ -383,6 +384,10 @@ def test_an_optimizer_crashing_inside_nevergrad_is_a_failed_run(tmp_path: Path) 
     assert (summary.completed, summary.failed) == (1, 1)
     failed = st.failed_runs(rn.load_results(tmp_path))
     assert list(failed["algorithm"]) == ["ng:CrashMidRun"]
-    assert failed["error"].iloc[0] == "ArithmeticError: nevergrad blew up mid-run"
-    assert _TELLS[0] == 46  # frame 0 (30 evaluations) ended, frame 1 crashed mid-frame
+    # the adapter names the optimizer and keeps nevergrad's own message
+    assert failed["error"].iloc[0].startswith("optimizers.nevergrad_adapter.NevergradError")
+    assert failed["error"].iloc[0].endswith("ArithmeticError: nevergrad blew up mid-run")
+    # frame 0 ended (29 of its 30 evaluations told to the optimizer: fair pays the start pose
+    # from the budget), frame 1 crashed mid-frame
+    assert _TELLS[0] == 46
     assert "nevergrad blew up mid-run" in (tmp_path / "bench.log").read_text(encoding="utf-8")

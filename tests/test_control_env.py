@@ -98,7 +98,7 @@ def test_seeded_and_pickles(toy_sequence):
 
 
 def test_bad_input(toy_sequence):
-    with pytest.raises(ValueError, match="optimizer must be one of"):
+    with pytest.raises(ValueError, match="declares no knobs"):
         ControlEnv(toy_sequence, optimizer="random")
     with pytest.raises(ValueError, match="episode"):
         ControlEnv(toy_sequence, episode="forever")

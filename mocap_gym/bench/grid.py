@@ -81,7 +81,7 @@ __all__ = [
 
 #: Version of the run identity and results layout. A results folder written with another
 #: version is refused (see :func:`mocap_gym.bench.runner.check_results_dir`).
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the protocol is part of every run's identity
 
 HIER_PREFIX = "h-"
 _GRID_KEYS = {

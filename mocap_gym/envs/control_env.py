@@ -193,7 +193,7 @@ class ControlEnv(SequenceEpisodes, gym.Env):
                 self._gen.std(),
                 self._improvement,
                 min(self._stagnation / 10.0, 1.0),
-                min(self.opt.spread(), 1.0),
+                min(self._spread(), 1.0),
                 (self.opt.step / steps) if steps else 0.0,
                 p.start_fitness,
             ]
@@ -212,6 +212,13 @@ class ControlEnv(SequenceEpisodes, gym.Env):
             "sequence": seq.name,
             "start_fitness": self.problem.start_fitness,
         }
+
+    def _spread(self) -> float:
+        """The search distribution's spread in box half-widths; a hierarchy between two steps
+        has none (0), and reading it must not start the next step."""
+        if self.hierarchical:
+            return 0.0 if self.opt.inner is None else float(self.opt.inner.spread())
+        return float(self.opt.spread())
 
     def knob_values(self, action: np.ndarray) -> np.ndarray:
         """Normalised actions in [-1, 1] (clipped) → knob values in natural units (a log-scale
