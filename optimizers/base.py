@@ -59,6 +59,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 import operator
+import reprlib
 from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
@@ -157,13 +158,28 @@ def _as_box(dim: int | None, lower: Any, upper: Any) -> tuple[np.ndarray, np.nda
 def _real_array(name: str, value: Any) -> np.ndarray:
     """``value`` as a float64 array of real numbers (no strings, bools, complex or objects)."""
     if isinstance(value, str | bytes):
-        raise ValueError(f"{name} must be real numbers, got {value!r}")
+        raise ValueError(f"{name} must be real numbers, got {reprlib.repr(value)}")
     try:
         a = np.asarray(value)
     except (TypeError, ValueError) as err:
         raise ValueError(f"{name} must be an array of real numbers: {err}") from None
+    if a.dtype == object:
+        items = a.reshape(-1).tolist()
+        bad = [
+            v
+            for v in items
+            if isinstance(v, bool | np.bool_)
+            or not isinstance(v, int | float | np.integer | np.floating)
+        ]
+        if bad:
+            raise ValueError(
+                f"{name} must be real numbers, got {bad[0]!r} ({type(bad[0]).__name__})"
+            )
+        a = np.asarray(items, dtype=np.float64).reshape(a.shape)
     if a.dtype.kind not in "iuf" or a.dtype == np.bool_:
-        raise ValueError(f"{name} must be real numbers, got {value!r} (dtype {a.dtype})")
+        raise ValueError(
+            f"{name} must be real numbers, got {reprlib.repr(value)} (dtype {a.dtype})"
+        )
     return a.astype(np.float64)
 
 
@@ -404,13 +420,14 @@ class Optimizer(abc.ABC):
 
         Args:
             x: ``(n, D)`` rows, each one returned by :meth:`ask` and not yet told (any order).
-            losses: ``(n,)`` losses; NaN / ±inf are invalid and stored as ``+inf``.
+            losses: ``(n,)`` real numbers; NaN / ±inf are invalid and stored as ``+inf``.
 
         Raises:
-            ValueError: wrong shapes, or a row that was never asked (or is told twice). Nothing is
+            ValueError: wrong shapes, losses that are not real numbers (``None``, complex,
+                strings, objects), or a row that was never asked (or is told twice). Nothing is
                 changed when it raises.
         """
-        x = np.asarray(x, dtype=np.float64)
+        x = _real_array("x", x)
         if x.ndim != 2 or x.shape[1] != self.dim or x.shape[0] < 1:
             raise ValueError(f"x must have shape (n, {self.dim}) with n >= 1, got {x.shape}")
         f = _losses(losses)
@@ -627,26 +644,7 @@ def nominal_spread(init: str, spread0: np.ndarray | None) -> float:
 
 def _losses(losses: Any) -> np.ndarray:
     """``losses`` as a float64 array; ValueError unless every entry is a real number."""
-    if isinstance(losses, str | bytes):
-        raise ValueError(f"losses must be real numbers, got {losses!r}")
-    try:
-        a = np.asarray(losses)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"losses must be a 1-D array of real numbers: {err}") from None
-    if a.dtype == object:
-        items = a.reshape(-1).tolist()
-        bad = [
-            v for v in items if isinstance(v, bool) or not isinstance(v, int | float | np.number)
-        ]
-        bad += [v for v in items if isinstance(v, complex | np.complexfloating)]
-        if bad:
-            raise ValueError(
-                f"losses must be real numbers, got {bad[0]!r} ({type(bad[0]).__name__})"
-            )
-        a = np.asarray(items, dtype=np.float64).reshape(a.shape)
-    if a.dtype.kind not in "iuf" or a.dtype == np.bool_:
-        raise ValueError(f"losses must be real numbers, got dtype {a.dtype}")
-    return a.astype(np.float64)
+    return _real_array("losses", losses)
 
 
 def minimize(

@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from optimizers.base import GenerationalOptimizer
-from optimizers.checks import as_choice, as_int, as_spread
+from optimizers.checks import as_choice, as_int, as_real, as_spread
 from optimizers.warm import Knob, WarmState
 
 __all__ = ["CMAES"]
@@ -201,9 +201,7 @@ class CMAES(GenerationalOptimizer):
 
     @sigma.setter
     def sigma(self, value: float) -> None:
-        if isinstance(value, bool) or not float(value) > 0 or not np.isfinite(float(value)):
-            raise ValueError(f"sigma must be a finite real > 0, got {value!r}")
-        self.es.sigma = float(value)
+        self.es.sigma = as_real("sigma", value, low=0.0, low_open=True)
 
     def mean(self) -> np.ndarray:
         """``(D,)`` pycma's mean (bounded like a row; unbounded under ``boundary="none"``)."""

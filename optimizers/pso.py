@@ -134,8 +134,6 @@ class PSO(GenerationalOptimizer):
 
     @inertia.setter
     def inertia(self, value: float) -> None:
-        if not float(value) > 0:
-            raise ValueError(f"inertia must be > 0, got {value}")
         self._inertia = as_real("inertia", value, low=0.0, low_open=True)
 
     @property
