@@ -23,7 +23,9 @@ the options, e.g. ``make("ng:ParametrizedCMA", ..., popsize=12)``).
   the mutation scale).
 * Failures: an exception raised inside nevergrad (while building, asking or telling) becomes a
   :class:`NevergradError` naming the optimizer and carrying nevergrad's message; the zoo's bench
-  records it as a failed run.
+  records it as a failed run. Known case: ``ng:NGOpt`` at D = 10, budget 500 (nevergrad 1.0.12,
+  numpy 2.4) picks a metamodel whose ``float(model.predict(...))`` gets a 1-element 1-D array,
+  which numpy 2.4 refuses to convert; it cannot be avoided without patching nevergrad.
 * Warm starts: not supported (``supports_warm_start = False``; :meth:`warm_state` is ``None``):
   nevergrad has no general way to hand an optimizer's state to a new problem. No knobs.
 * Budget: nevergrad's ``budget`` is the zoo budget; the base class never asks more.

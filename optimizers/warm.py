@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import pickle
 from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -79,8 +80,9 @@ class WarmState:
     Attributes:
         algorithm: the registry name of the algorithm that wrote it (``"cmaes"``, ...).
         dim: the dimension ``D`` of its box.
-        payload: name → read-only numpy array, float, int, string, or tuple of those (the
-            hierarchical wrapper keeps one inner :class:`WarmState` or ``None`` per step).
+        payload: read-only mapping, name → read-only numpy array, float, int, string, or tuple
+            of those (the hierarchical wrapper keeps one inner :class:`WarmState` or ``None`` per
+            step).
         positions: the payload keys whose last axis is a point of the box (shifted by
             :meth:`recentred`); everything else (velocities, σ, covariances) is unchanged.
     """
@@ -99,7 +101,7 @@ class WarmState:
             raise ValueError(f"WarmState.payload must be a mapping, got {type(self.payload)}")
         payload = {str(k): _frozen_value(str(k), v) for k, v in self.payload.items()}
         object.__setattr__(self, "dim", int(self.dim))
-        object.__setattr__(self, "payload", payload)
+        object.__setattr__(self, "payload", MappingProxyType(payload))
         object.__setattr__(self, "positions", tuple(self.positions))
         for k in self.positions:
             a = payload.get(k)
@@ -108,6 +110,9 @@ class WarmState:
                     f"WarmState position {k!r} must be an array whose last axis has {self.dim} "
                     f"entries, got {getattr(a, 'shape', a)!r}"
                 )
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (WarmState, (self.algorithm, self.dim, dict(self.payload), self.positions))
 
     # --------------------------------------------------------------------- transformations
     def recentred(self, offset: Any) -> WarmState:
