@@ -211,3 +211,37 @@ def test_hierarchical_boundary_none_reaches_the_inner():
     x = run(opt)
     assert np.any(np.abs(x) > 1)
     assert opt.boundary == "none"
+
+
+def test_house_imports_run_one_way_and_never_into_mocap_gym():
+    import ast
+    import pathlib
+    import subprocess
+    import sys
+
+    root = pathlib.Path(optimizers.__file__).parent
+    imports = {}
+    for path in root.glob("*.py"):
+        mods = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                mods.add(node.module)
+            elif isinstance(node, ast.Import):
+                mods.update(a.name for a in node.names)
+        imports[path.stem] = {m for m in mods if m.startswith(("optimizers", "mocap_gym"))}
+    assert not any(m.startswith("mocap_gym") for ms in imports.values() for m in ms)
+    assert "optimizers.registry" not in imports["hierarchical"]
+    assert "optimizers.psapf" not in imports["hierarchical"]
+    code = "import sys, optimizers; print(any(m.startswith('mocap_gym') for m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_psapf_is_apf_with_partitions():
+    from optimizers.apf import APF
+    from optimizers.psapf import PSAPF, as_blocks
+
+    assert issubclass(PSAPF, APF) and as_blocks is optimizers.as_blocks
+    a = optimizers.make("apf", dim=4, budget=60, rng=3)
+    p = optimizers.make("psapf", dim=4, budget=60, rng=3)
+    np.testing.assert_array_equal(run(a), run(p))  # one partition: the same filter
