@@ -108,8 +108,9 @@ def nevergrad_names() -> list[str]:
 def buildable_nevergrad_names() -> tuple[str, ...]:
     """The names of :func:`nevergrad_names` that build with default options.
 
-    Each is built once (per process, cached) on a tiny problem (``dim=2``, ``budget=4``); names
-    that raise (families such as ``Chaining`` that need arguments, ...) are left out.
+    Each is built once (per process, cached) on a tiny problem (``dim=2``, ``budget=4``) and
+    asked and told one row; names that raise (families such as ``Chaining`` that need
+    arguments, optimizers whose optional dependency is missing, ...) are left out.
     """
     import warnings
 
@@ -118,7 +119,9 @@ def buildable_nevergrad_names() -> tuple[str, ...]:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                NevergradOptimizer(n, 2, budget=4, rng=0)
+                probe = NevergradOptimizer(n, 2, budget=4, rng=0)
+                x = probe.ask(1)
+                probe.tell(x, np.zeros(1))
         except Exception:  # a name that does not build is left out, by design
             continue
         ok.append(n)
