@@ -112,19 +112,31 @@ def buildable_nevergrad_names() -> tuple[str, ...]:
     asked and told one row; names that raise (families such as ``Chaining`` that need
     arguments, optimizers whose optional dependency is missing, ...) are left out.
     """
+    import gc
+    import sys
     import warnings
 
     ok = []
-    for n in nevergrad_names():
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                probe = NevergradOptimizer(n, 2, budget=4, rng=0)
-                x = probe.ask(1)
-                probe.tell(x, np.zeros(1))
-        except Exception:  # a name that does not build is left out, by design
-            continue
-        ok.append(n)
+    hook = sys.unraisablehook
+    # nevergrad's RecastOptimizer.__del__ raises on an optimizer whose construction failed: the
+    # probe's garbage is collected with that noise silenced
+    sys.unraisablehook = lambda _: None
+    try:
+        for n in nevergrad_names():
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    probe = NevergradOptimizer(n, 2, budget=4, rng=0)
+                    x = probe.ask(1)
+                    probe.tell(x, np.zeros(1))
+            except Exception:  # a name that does not build is left out, by design
+                continue
+            finally:
+                probe = None
+            ok.append(n)
+        gc.collect()
+    finally:
+        sys.unraisablehook = hook
     return tuple(ok)
 
 
