@@ -23,7 +23,9 @@ the options, e.g. ``make("ng:ParametrizedCMA", ..., popsize=12)``).
   the mutation scale).
 * Failures: an exception raised inside nevergrad (while building, asking or telling) becomes a
   :class:`NevergradError` naming the optimizer and carrying nevergrad's message; the zoo's bench
-  records it as a failed run.
+  records it as a failed run. Known case: ``ng:NGOpt`` at D = 10, budget 500 (nevergrad 1.0.12,
+  numpy 2.4) picks a metamodel whose ``float(model.predict(...))`` gets a 1-element 1-D array,
+  which numpy 2.4 refuses to convert; it cannot be avoided without patching nevergrad.
 * Warm starts: not supported (``supports_warm_start = False``; :meth:`warm_state` is ``None``):
   nevergrad has no general way to hand an optimizer's state to a new problem. No knobs.
 * Budget: nevergrad's ``budget`` is the zoo budget; the base class never asks more.
@@ -106,20 +108,35 @@ def nevergrad_names() -> list[str]:
 def buildable_nevergrad_names() -> tuple[str, ...]:
     """The names of :func:`nevergrad_names` that build with default options.
 
-    Each is built once (per process, cached) on a tiny problem (``dim=2``, ``budget=4``); names
-    that raise (families such as ``Chaining`` that need arguments, ...) are left out.
+    Each is built once (per process, cached) on a tiny problem (``dim=2``, ``budget=4``) and
+    asked and told one row; names that raise (families such as ``Chaining`` that need
+    arguments, optimizers whose optional dependency is missing, ...) are left out.
     """
+    import gc
+    import sys
     import warnings
 
     ok = []
-    for n in nevergrad_names():
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                NevergradOptimizer(n, 2, budget=4, rng=0)
-        except Exception:  # a name that does not build is left out, by design
-            continue
-        ok.append(n)
+    hook = sys.unraisablehook
+    # nevergrad's RecastOptimizer.__del__ raises on an optimizer whose construction failed: the
+    # probe's garbage is collected with that noise silenced
+    sys.unraisablehook = lambda _: None
+    try:
+        for n in nevergrad_names():
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    probe = NevergradOptimizer(n, 2, budget=4, rng=0)
+                    x = probe.ask(1)
+                    probe.tell(x, np.zeros(1))
+            except Exception:  # a name that does not build is left out, by design
+                continue
+            finally:
+                probe = None
+            ok.append(n)
+        gc.collect()
+    finally:
+        sys.unraisablehook = hook
     return tuple(ok)
 
 
