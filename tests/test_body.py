@@ -257,3 +257,22 @@ def test_decimated_mesh_is_closed_outward_and_follows_the_subject(subject):
 
 def test_skin_lod_rest_pose_is_the_rest_mesh(body):
     np.testing.assert_allclose(body.skin_lod(body.rest_pose()[None])[0], body.lod_mesh.vertices)
+
+
+def test_compiled_skinning_twin_equals_numpy(body):
+    """body._kernels.skin_kernel (the fast "skinned" geometry's FK + LBS) == skin_vertices."""
+    from mocap_gym.body._kernels import skin_kernel
+    from mocap_gym.body.skeleton import PARENTS
+
+    rng = np.random.default_rng(8)
+    poses = np.tile(body.rest_pose(), (5, 1))
+    poses[:, 3:] += rng.normal(0.0, 0.5, (5, 48))
+    poses[:, :3] += rng.normal(0.0, 500.0, (5, 3))
+    m, sk = body.lod_mesh, body.skeleton
+    out = np.empty((5, 3, len(m.vertices)))
+    skin_kernel(
+        poses, np.ascontiguousarray(sk.frames), np.ascontiguousarray(sk.offsets),
+        np.asarray(PARENTS, dtype=np.int64), np.ascontiguousarray(sk.rest_joints),
+        m.vertices, m.weight_index, m.weight_value, out,
+    )  # fmt: skip
+    np.testing.assert_allclose(out.transpose(0, 2, 1), body.skin_lod(poses), rtol=0, atol=1e-9)

@@ -588,3 +588,24 @@ def test_rays_invert_projection(seed: int) -> None:
     # the world point lies on its ray
     along = np.einsum("pi,pi->p", pts - origin, d)
     np.testing.assert_allclose(origin + along[:, None] * d, pts, atol=1e-3)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    kc=st.lists(st.floats(-0.4, 0.4), min_size=5, max_size=5),
+    alpha=st.floats(-0.05, 0.05),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_compiled_distortion_twin_equals_numpy(kc, alpha, seed) -> None:
+    """The one compiled copy of Bouguet's model (used by the rig and the fast backend)."""
+    from mocap_gym.cameras._kernels import distort_kernel
+    from mocap_gym.cameras.camera import distort_project
+
+    rng = np.random.default_rng(seed)
+    x, y = rng.uniform(-0.6, 0.6, (2, 64))
+    fc, cc, kc_arr = np.array([590.0, 585.0]), np.array([320.0, 241.0]), np.array(kc)
+    u, v = np.empty(64), np.empty(64)
+    distort_kernel(x, y, fc, cc, alpha, kc_arr, u, v)
+    ref_u, ref_v = distort_project(x, y, np.ones(64), fc, cc, np.asarray(alpha), kc_arr)
+    np.testing.assert_allclose(u, ref_u, rtol=1e-13, atol=1e-9)
+    np.testing.assert_allclose(v, ref_v, rtol=1e-13, atol=1e-9)

@@ -1,4 +1,4 @@
-"""The paper's fitness (SPEC §3): counts-based vs naive, range, zero at a match, edge cases, properties."""
+"""The paper's fitness (eq. 4–5) and the XOR variant: counts vs naive, range, edge cases, properties."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from hypothesis.extra.numpy import arrays
 
 from mocap_gym.body.mesh import load_body
 from mocap_gym.cameras import default_rig
-from mocap_gym.fitness.silhouette import Foreground, fitness_from_counts, naive_fitness
+from mocap_gym.fitness.silhouette import FITNESS, Foreground, fitness_from_counts, naive_fitness
 from mocap_gym.rendering.fast import FastRenderer
 
 
@@ -171,3 +171,49 @@ def test_property_equal_masks_swap_invariant(m):
     got = counts_fitness(dup, f)
     assert got[-1] == got[0]
     np.testing.assert_array_equal(counts_fitness(m[::-1], f), counts_fitness(m, f)[::-1])
+
+
+def test_xor_kind_agrees_with_naive_pixels():
+    """kind="xor": (|M ∧ ¬F| + |F ∧ ¬M|) / (W·H) per view, mean over views, from the counts."""
+    rng = np.random.default_rng(3)
+    m = rng.random((5, 3, 24, 32)) < 0.3
+    f = rng.random((3, 24, 32)) < 0.3
+    F = Foreground(f)
+    area, overlap = m.sum(axis=(2, 3)), (m & f[None]).sum(axis=(2, 3))
+    got = fitness_from_counts(area, overlap, F.area, kind="xor", image_area=24 * 32).mean(axis=1)
+    np.testing.assert_allclose(got, naive_fitness(m, f, kind="xor"), atol=1e-15)
+    by_hand = ((m & ~f[None]).sum(axis=(2, 3)) + (f[None] & ~m).sum(axis=(2, 3))) / (24 * 32)
+    np.testing.assert_allclose(got, by_hand.mean(axis=1), atol=1e-15)
+
+
+def test_renderer_fitness_kinds(scene):
+    body, rig, r = scene
+    poses = np.tile(body.rest_pose(), (3, 1))
+    poses[1:, 3:] += np.random.default_rng(4).normal(0, 0.2, (2, 48))
+    masks = r.render(poses)
+    fg = Foreground(masks[0])
+    for kind in ("silhouette", "xor"):
+        np.testing.assert_allclose(
+            r.fitness(poses, fg, kind=kind), naive_fitness(masks, masks[0], kind=kind), atol=1e-12
+        )
+    assert r.fitness(poses[:1], fg, kind="xor")[0] == 0.0
+
+
+def test_fitness_kind_errors():
+    assert set(FITNESS) == {"silhouette", "xor"}
+    one = np.ones((1, 1))
+    with pytest.raises(ValueError, match=r"unknown fitness kind 'iou'.*'silhouette', 'xor'"):
+        fitness_from_counts(one, one, [1], kind="iou")
+    with pytest.raises(ValueError, match="image_area"):
+        fitness_from_counts(one, one, [1], kind="xor")
+    with pytest.raises(ValueError, match="image_area"):
+        fitness_from_counts(one * 5, one, [1], kind="xor", image_area=4)
+    with pytest.raises(ValueError, match="unknown fitness kind"):
+        naive_fitness(np.zeros((1, 1, 2, 2)), np.zeros((1, 2, 2)), kind="iou")
+
+
+def test_foreground_old_import_paths_are_the_same_class():
+    import mocap_gym.fitness as fitness_pkg
+    from mocap_gym.rendering.foreground import Foreground as new
+
+    assert fitness_pkg.Foreground is new and Foreground is new

@@ -161,8 +161,8 @@ def run_perf(
     """Run the grid; returns the records and the fast backend's per-piece timings."""
     from mocap_gym.body.mesh import load_body
     from mocap_gym.cameras.default import default_rig
-    from mocap_gym.fitness.silhouette import Foreground
     from mocap_gym.rendering.fast import FastRenderer
+    from mocap_gym.rendering.foreground import Foreground
 
     body = load_body("model")
     records: list[Record] = []

@@ -7,7 +7,16 @@ For camera v, with M the model silhouette of pose x and F the foreground mask (b
 
 Both terms follow from three counts: ``|M|``, ``|F|`` and the overlap ``|M ∧ F|``
 (``|M ∧ ¬F| = |M| − |M ∧ F|``, ``|F ∧ ¬M| = |F| − |M ∧ F|``). Renderers therefore return counts,
-not masks, and ``|F|`` is computed once per frame (:class:`Foreground`).
+not masks, and ``|F|`` is computed once per frame
+(:class:`mocap_gym.rendering.foreground.Foreground`).
+
+This module is the one place where counts become a fitness: :func:`fitness_from_counts`, by
+name (:data:`FITNESS`):
+
+* ``"silhouette"`` (the default): eq. 4–5 above, per camera;
+* ``"xor"``: the differing pixels over the image area, per camera,
+  ``(|M ∧ ¬F| + |F ∧ ¬M|) / (W·H)``, the variant of the authors' code (mean over views, like
+  eq. 5). In [0, 1], 0 exactly when ``M = F``; it needs ``image_area = W·H``.
 
 Edge cases (explicit, tested):
 
@@ -22,55 +31,26 @@ both are empty; ``f`` is always in [0, 1] and is 0 exactly when ``M = F`` in eve
 
 from __future__ import annotations
 
-from functools import cached_property
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
-
-class Foreground:
-    """One frame's foreground masks, with what every backend needs precomputed once.
-
-    masks: (V, H, W) array, non-zero = foreground. ``area`` (V,) is ``|F_v|``; ``row_prefix``
-    (V, H, W + 1) int32 holds per-row prefix sums (``row_prefix[v, y, x]`` = number of foreground
-    pixels in row ``y`` left of column ``x``) for span rasterisers, computed on first use.
-    """
-
-    def __init__(self, masks: np.ndarray) -> None:
-        m = np.asarray(masks)
-        if m.ndim != 3 or min(m.shape) == 0:
-            raise ValueError(f"foreground masks must have shape (V, H, W), got {m.shape}")
-        self.masks = np.ascontiguousarray(m != 0)
-        self.masks.setflags(write=False)
-        self.area = self.masks.reshape(len(m), -1).sum(1).astype(np.int64)
-
-    @property
-    def shape(self) -> tuple[int, int, int]:
-        return self.masks.shape  # type: ignore[return-value]
-
-    @cached_property
-    def u8(self) -> np.ndarray:
-        """The masks as contiguous uint8 0/1 (V, H, W)."""
-        return self.masks.view(np.uint8)
-
-    @cached_property
-    def row_prefix(self) -> np.ndarray:
-        v, h, w = self.masks.shape
-        out = np.zeros((v, h, w + 1), dtype=np.int32)
-        np.cumsum(self.masks, axis=2, dtype=np.int32, out=out[:, :, 1:])
-        return out
+__all__ = ["FITNESS", "fitness_from_counts", "naive_fitness"]  # and Foreground, lazily
 
 
-def fitness_from_counts(
-    model_area: np.ndarray, overlap: np.ndarray, fg_area: np.ndarray
-) -> np.ndarray:
-    """Per-camera fitness f_v (N, V) from counts ``|M|`` (N, V), ``|M ∧ F|`` (N, V), ``|F|`` (V,)."""
-    m = np.asarray(model_area, dtype=np.float64)
-    o = np.asarray(overlap, dtype=np.float64)
-    f = np.broadcast_to(np.asarray(fg_area, dtype=np.float64), m.shape)
-    if m.shape != o.shape:
-        raise ValueError(f"model_area {m.shape} and overlap {o.shape} must have the same shape")
-    if np.any(o > np.minimum(m, f)) or np.any(o < 0):
-        raise ValueError("overlap counts must satisfy 0 <= |M ∧ F| <= min(|M|, |F|)")
+def __getattr__(name: str) -> Any:
+    # Foreground lives beside the rasterisers that use it (mocap_gym.rendering.foreground);
+    # imported on first use so that this floor does not import the rendering floor.
+    if name == "Foreground":
+        from mocap_gym.rendering.foreground import Foreground
+
+        return Foreground
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _silhouette(m: np.ndarray, o: np.ndarray, f: np.ndarray, image_area: Any) -> np.ndarray:
+    """Eq. 4 per camera, with the edge cases of the module docstring."""
     m_empty, f_empty = m == 0, f == 0
     with np.errstate(divide="ignore", invalid="ignore"):
         t1 = np.where(m_empty, np.where(f_empty, 0.0, 0.5), (m - o) / (2.0 * m))
@@ -78,11 +58,59 @@ def fitness_from_counts(
     return t1 + t2
 
 
-def naive_fitness(model_masks: np.ndarray, fg_masks: np.ndarray) -> np.ndarray:
+def _xor(m: np.ndarray, o: np.ndarray, f: np.ndarray, image_area: Any) -> np.ndarray:
+    """Differing pixels over the image area per camera: (|M ∧ ¬F| + |F ∧ ¬M|) / (W·H)."""
+    area = np.asarray(image_area, dtype=np.float64) if image_area is not None else None
+    if area is None or area.ndim > 1 or not np.all(np.isfinite(area)) or np.any(area <= 0):
+        raise ValueError(
+            f"fitness 'xor' needs image_area = W*H (a positive number, or one per camera), "
+            f"got {image_area!r}"
+        )
+    if np.any(m > area) or np.any(f > area):
+        raise ValueError("counts |M| and |F| must not exceed image_area")
+    return ((m - o) + (f - o)) / area
+
+
+#: Fitness name -> per-camera function of (|M|, |M ∧ F|, |F|, image_area) as float arrays.
+FITNESS: dict[str, Callable[..., np.ndarray]] = {"silhouette": _silhouette, "xor": _xor}
+
+
+def fitness_from_counts(
+    model_area: np.ndarray,
+    overlap: np.ndarray,
+    fg_area: np.ndarray,
+    *,
+    kind: str = "silhouette",
+    image_area: float | np.ndarray | None = None,
+) -> np.ndarray:
+    """Per-camera fitness f_v (N, V) from counts ``|M|`` (N, V), ``|M ∧ F|`` (N, V), ``|F|`` (V,).
+
+    ``kind``: a name in :data:`FITNESS` (``"silhouette"``, eq. 4; ``"xor"``, differing pixels
+    over ``image_area`` = W·H, a number or one per camera (V,), required for it). The fitness of
+    a candidate is the mean over cameras (eq. 5): ``fitness_from_counts(...).mean(axis=1)``.
+    """
+    if kind not in FITNESS:
+        raise ValueError(f"unknown fitness kind {kind!r}; valid kinds: {list(FITNESS)}")
+    m = np.asarray(model_area, dtype=np.float64)
+    o = np.asarray(overlap, dtype=np.float64)
+    f = np.broadcast_to(np.asarray(fg_area, dtype=np.float64), m.shape)
+    if m.shape != o.shape:
+        raise ValueError(f"model_area {m.shape} and overlap {o.shape} must have the same shape")
+    if np.any(o > np.minimum(m, f)) or np.any(o < 0):
+        raise ValueError("overlap counts must satisfy 0 <= |M ∧ F| <= min(|M|, |F|)")
+    return FITNESS[kind](m, o, f, image_area)
+
+
+def naive_fitness(
+    model_masks: np.ndarray, fg_masks: np.ndarray, kind: str = "silhouette"
+) -> np.ndarray:
     """Reference implementation, pixel by pixel from the masks: (N, V, H, W), (V, H, W) → (N,).
 
-    Written for clarity, not speed; tests compare every backend against it.
+    Written for clarity, not speed; tests compare every backend and :func:`fitness_from_counts`
+    against it. ``kind``: ``"silhouette"`` (eq. 4–5) or ``"xor"`` (differing pixels / (W·H)).
     """
+    if kind not in FITNESS:
+        raise ValueError(f"unknown fitness kind {kind!r}; valid kinds: {list(FITNESS)}")
     m = np.asarray(model_masks) != 0
     f = np.asarray(fg_masks) != 0
     if m.ndim != 4 or m.shape[1:] != f.shape:
@@ -91,6 +119,8 @@ def naive_fitness(model_masks: np.ndarray, fg_masks: np.ndarray) -> np.ndarray:
     n_f = f.sum(axis=(1, 2)).astype(float)[None].repeat(len(m), 0)
     m_not_f = (m & ~f[None]).sum(axis=(2, 3))
     f_not_m = (f[None] & ~m).sum(axis=(2, 3))
+    if kind == "xor":
+        return ((m ^ f[None]).sum(axis=(2, 3)) / (m.shape[2] * m.shape[3])).mean(axis=1)
     per_cam = np.empty_like(n_m)
     for idx in np.ndindex(per_cam.shape):
         a, b = n_m[idx], n_f[idx]

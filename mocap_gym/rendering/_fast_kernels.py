@@ -1,7 +1,8 @@
 """numba kernels of the fast backend: FK, posing, projection, contour rasterisation, reduction.
 
 One compiled call handles a whole batch of N candidates (no Python loop per candidate). Per
-candidate: forward kinematics (the same maths as :meth:`mocap_gym.body.skeleton.Skeleton.forward`),
+candidate: forward kinematics (the compiled twin of
+:meth:`mocap_gym.body.skeleton.Skeleton.forward`, :mod:`mocap_gym.body._kernels`),
 then per camera and part:
 
 1. the part's rigid map into the camera frame, ``Xc = A x + t`` for rest points ``x``;
@@ -61,70 +62,19 @@ _ensure_numba_cache_dir()
 import numpy as np  # noqa: E402
 from numba import njit  # noqa: E402
 
+from mocap_gym.body._kernels import _fk, fk_kernel  # noqa: E402, F401 - fk_kernel re-exported
+from mocap_gym.cameras._kernels import distort_normalised  # noqa: E402
+
 #: ``upto`` stages of :func:`counts_kernel`, for the benchmark's breakdown.
 STAGE_FK, STAGE_PROJECT, STAGE_RASTER, STAGE_ALL = 1, 2, 3, 4
-
-
-@njit(cache=True, nogil=True)
-def _fk(pose, frames, offsets, parents, rot, pos, m, loc):
-    """Forward kinematics of one pose (51,) into rot (J, 3, 3), pos (J, 3); m, loc scratch (3, 3)."""
-    nj = frames.shape[0]
-    for j in range(nj):
-        rx = pose[3 + 3 * j]
-        ry = pose[4 + 3 * j]
-        rz = pose[5 + 3 * j]
-        cx, cy, cz = np.cos(rx), np.cos(ry), np.cos(rz)
-        sx, sy, sz = np.sin(rx), np.sin(ry), np.sin(rz)
-        m[0, 0] = cz * cy
-        m[0, 1] = cz * sy * sx - sz * cx
-        m[0, 2] = cz * sy * cx + sz * sx
-        m[1, 0] = sz * cy
-        m[1, 1] = sz * sy * sx + cz * cx
-        m[1, 2] = sz * sy * cx - cz * sx
-        m[2, 0] = -sy
-        m[2, 1] = cy * sx
-        m[2, 2] = cy * cx
-        # loc = C m Cᵀ
-        for a in range(3):
-            for d in range(3):
-                acc = 0.0
-                for b in range(3):
-                    cb = 0.0
-                    for c in range(3):
-                        cb += m[b, c] * frames[j, d, c]
-                    acc += frames[j, a, b] * cb
-                loc[a, d] = acc
-        p = parents[j]
-        if p < 0:
-            for a in range(3):
-                pos[j, a] = pose[a]
-                for d in range(3):
-                    rot[j, a, d] = loc[a, d]
-        else:
-            for a in range(3):
-                acc = pos[p, a]
-                for b in range(3):
-                    acc += rot[p, a, b] * offsets[j, b]
-                pos[j, a] = acc
-                for d in range(3):
-                    acc = 0.0
-                    for b in range(3):
-                        acc += rot[p, a, b] * loc[b, d]
-                    rot[j, a, d] = acc
-
-
-@njit(cache=True, nogil=True)
-def fk_kernel(poses, frames, offsets, parents, rot, pos):
-    """Batched FK: poses (N, 51) -> rot (N, J, 3, 3), pos (N, J, 3) (outputs preallocated)."""
-    m = np.empty((3, 3))
-    loc = np.empty((3, 3))
-    for n in range(poses.shape[0]):
-        _fk(poses[n], frames, offsets, parents, rot[n], pos[n], m, loc)
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _project(M, x, y, z):
     """Rest point (x, y, z) through the part/camera map and Bouguet's model: (u, v).
+
+    The distortion is the camera model's one compiled twin,
+    :func:`mocap_gym.cameras._kernels.distort_normalised`.
 
     ``M`` is the tuple (a00 .. a22, t0 .. t2, fx, fy, cx, cy, alpha, k1, k2, p1, p2, k3) of
     scalars (kept in registers rather than re-read from arrays).
@@ -135,14 +85,7 @@ def _project(M, x, y, z):
     Y = a10 * x + a11 * y + a12 * z + t1
     Z = a20 * x + a21 * y + a22 * z + t2
     iz = 1.0 / Z
-    xn = X * iz
-    yn = Y * iz
-    r2 = xn * xn + yn * yn
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xy2 = 2.0 * xn * yn
-    xd = xn * radial + p1 * xy2 + p2 * (r2 + 2.0 * xn * xn)
-    yd = yn * radial + p1 * (r2 + 2.0 * yn * yn) + p2 * xy2
-    return fx * (xd + alpha * yd) + cx, fy * yd + cy
+    return distort_normalised(X * iz, Y * iz, fx, fy, cx, cy, alpha, k1, k2, p1, p2, k3)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -522,20 +465,3 @@ def render_kernel(
                     key = bs[r * nj + k]
                     mv[r, key >> 16 : (key & 0xFFFF) + 1] = True
                 bc[r] = 0
-
-
-@njit(cache=True, nogil=True)
-def fitness_kernel(counts, fg_area, out):
-    """out (N,) <- mean over cameras of f_v from counts (N, V, 2) and |F| (V,) (SPEC §3)."""
-    nv = counts.shape[1]
-    for n in range(counts.shape[0]):
-        acc = 0.0
-        for v in range(nv):
-            m = counts[n, v, 0]
-            o = counts[n, v, 1]
-            f = fg_area[v]
-            # a zero denominator counts 1/2 when the other set is non-empty, else 0
-            t1 = (0.0 if f == 0 else 0.5) if m == 0 else (m - o) / (2.0 * m)
-            t2 = (0.0 if m == 0 else 0.5) if f == 0 else (f - o) / (2.0 * f)
-            acc += t1 + t2
-        out[n] = acc / nv

@@ -2,7 +2,7 @@
 
 One compiled call handles a batch of N candidates. Per candidate: forward kinematics (the
 kernel of :mod:`mocap_gym.rendering._fast_kernels`), linear blend skinning of the mesh's
-vertices (the maths of :func:`mocap_gym.body.mesh.skin_vertices`) and every face's plane, then
+vertices (:mod:`mocap_gym.body._kernels`, the twin of :func:`mocap_gym.body.mesh.skin_vertices`) and every face's plane, then
 per camera:
 
 1. *facing*: a face (wound counter-clockwise seen from outside) is front-facing when the camera
@@ -32,7 +32,8 @@ import numpy as np
 from numba import njit
 from numba.cpython.unsafe.numbers import trailing_zeros
 
-from mocap_gym.rendering._fast_kernels import _fk, _project
+from mocap_gym.body._kernels import _fk, _skin
+from mocap_gym.rendering._fast_kernels import _project
 
 #: ``upto`` stages of :func:`skinned_kernel`, for the benchmark's breakdown (as for ``parts``).
 #: (1 FK + skinning + face planes, 2 + facing, 3 + projection, contour, scan and sweep,
@@ -45,35 +46,6 @@ def _ceil(x):
     """ceil(x) as an int for x >= -1 (truncation plus one when x is above it; no libm call)."""
     t = int(x)
     return t + (t < x)
-
-
-@njit(cache=True, nogil=True)
-def _skin(rot, pos, rest, verts, w_index, w_value, out):
-    """out (3, P) <- LBS of rest vertices (P, 3): sum_k w_k (R_jk (x - rest_jk) + p_jk)."""
-    nj = rot.shape[0]
-    tj = np.empty((nj, 3))
-    for j in range(nj):
-        for a in range(3):
-            acc = pos[j, a]
-            for c in range(3):
-                acc -= rot[j, a, c] * rest[j, c]
-            tj[j, a] = acc
-    for p in range(verts.shape[0]):
-        x = verts[p, 0]
-        y = verts[p, 1]
-        z = verts[p, 2]
-        o0 = 0.0
-        o1 = 0.0
-        o2 = 0.0
-        for k in range(w_index.shape[1]):
-            w = w_value[p, k]  # zero weights add zero: no branch
-            j = w_index[p, k]
-            o0 += w * (rot[j, 0, 0] * x + rot[j, 0, 1] * y + rot[j, 0, 2] * z + tj[j, 0])
-            o1 += w * (rot[j, 1, 0] * x + rot[j, 1, 1] * y + rot[j, 1, 2] * z + tj[j, 1])
-            o2 += w * (rot[j, 2, 0] * x + rot[j, 2, 1] * y + rot[j, 2, 2] * z + tj[j, 2])
-        out[0, p] = o0
-        out[1, p] = o1
-        out[2, p] = o2
 
 
 @njit(cache=True, nogil=True)

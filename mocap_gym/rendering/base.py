@@ -22,7 +22,8 @@ import numpy as np
 
 from mocap_gym.body.mesh import BodyModel
 from mocap_gym.body.skeleton import check_full_poses
-from mocap_gym.fitness.silhouette import Foreground, fitness_from_counts
+from mocap_gym.fitness.silhouette import fitness_from_counts
+from mocap_gym.rendering.foreground import Foreground
 
 
 class SilhouetteRenderer(ABC):
@@ -63,10 +64,20 @@ class SilhouetteRenderer(ABC):
         overlap = (masks & fg.masks[None]).sum(axis=(2, 3))
         return np.stack([area, overlap], axis=-1).astype(np.int64)
 
-    def fitness(self, full_poses: np.ndarray, fg: Foreground) -> np.ndarray:
-        """The paper's fitness (N,) in [0, 1] of full poses (N, 51) against a frame's masks."""
+    def fitness(
+        self, full_poses: np.ndarray, fg: Foreground, kind: str = "silhouette"
+    ) -> np.ndarray:
+        """The fitness (N,) in [0, 1] of full poses (N, 51) against a frame's masks.
+
+        :meth:`counts`, then :func:`mocap_gym.fitness.fitness_from_counts` of ``kind``
+        (``"silhouette"``: the paper's eq. 4–5; ``"xor"``: differing pixels over W·H), the
+        mean over cameras.
+        """
         c = self.counts(check_full_poses(full_poses), fg)
-        return fitness_from_counts(c[..., 0], c[..., 1], fg.area).mean(axis=1)
+        _, h, w = self.image_shape
+        return fitness_from_counts(c[..., 0], c[..., 1], fg.area, kind=kind, image_area=h * w).mean(
+            axis=1
+        )
 
     def close(self) -> None:
         """Release backend resources (GL contexts); the renderer is unusable afterwards."""

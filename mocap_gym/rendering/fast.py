@@ -58,11 +58,11 @@ import numpy as np
 
 from mocap_gym.body.mesh import BodyModel
 from mocap_gym.body.skeleton import PARENTS, check_full_poses
-from mocap_gym.fitness.silhouette import Foreground
 from mocap_gym.rendering import _fast_kernels as K
 from mocap_gym.rendering import _skinned_kernels as SK
 from mocap_gym.rendering._hulls import PackedHulls, pack_hulls
 from mocap_gym.rendering.base import SilhouetteRenderer
+from mocap_gym.rendering.foreground import Foreground
 
 __all__ = ["GEOMETRIES", "FastRenderer", "mesh_edges"]
 
@@ -212,13 +212,6 @@ class FastRenderer(SilhouetteRenderer):
             self._skinned(poses, fg.row_prefix, out, np.zeros((1, 1, 1, 1), bool), False, _upto)
             return out
         K.counts_kernel(*self._args(poses), fg.row_prefix, out, _upto)
-        return out
-
-    def fitness(self, full_poses: np.ndarray, fg: Foreground) -> np.ndarray:
-        """The paper's fitness (N,) in [0, 1] (eq. 4–5, edge cases of :mod:`mocap_gym.fitness`)."""
-        c = self.counts(full_poses, fg)
-        out = np.empty(len(c))
-        K.fitness_kernel(c, fg.area, out)
         return out
 
     def forward(self, full_poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
