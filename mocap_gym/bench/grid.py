@@ -53,16 +53,17 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import hashlib
-import importlib
 import json
 import os
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from mocap_gym.problem.protocol import DEFAULT_PROTOCOL
 
 __all__ = [
     "FORMAT_VERSION",
@@ -84,6 +85,7 @@ FORMAT_VERSION = 1
 
 HIER_PREFIX = "h-"
 _GRID_KEYS = {
+    "protocols",
     "name",
     "description",
     "algorithms",
@@ -113,138 +115,18 @@ def _canonical_json(obj: Any) -> str:
 
 
 # --------------------------------------------------------------------------------------------
-# Sequences: suites, a registry for custom ones, "module:function"
+# Sequences: resolved by mocap_gym.datasets.resolver (one resolver for the package); the names
+# stay importable from here. ``load_sequence`` is the old name of ``load_source``.
 # --------------------------------------------------------------------------------------------
-_SEQUENCES: dict[str, Callable[[], Any] | str] = {}
+from mocap_gym.datasets import resolver as _resolver  # noqa: E402
 
-
-def register_sequence(name: str, factory: Callable[[], Any] | str) -> None:
-    """Make ``name`` usable in a grid's ``sequences``: ``factory()`` returns a Sequence.
-
-    ``factory`` is a callable or a ``"module:function"`` string. Module-level functions also
-    work in the worker processes of the ``process`` and ``dask`` executors (they are looked up
-    there by ``module:qualname``); other callables work with the ``serial`` executor only.
-    A name clash with a different factory is a ValueError.
-    """
-    if not isinstance(name, str) or not name or "/" in name or ":" in name:
-        raise ValueError(f"a sequence name is a non-empty string without '/' or ':', got {name!r}")
-    if not (callable(factory) or (isinstance(factory, str) and ":" in factory)):
-        raise ValueError(f"factory must be a callable or 'module:function', got {factory!r}")
-    old = _SEQUENCES.get(name)
-    if old is not None and old is not factory and old != factory:
-        raise ValueError(
-            f"sequence name {name!r} is already registered to {old!r}; "
-            "unregister_sequence() it first or choose another name"
-        )
-    _SEQUENCES[name] = factory
-
-
-def unregister_sequence(name: str) -> None:
-    """Remove a name added by :func:`register_sequence` (no error if absent)."""
-    _SEQUENCES.pop(name, None)
-
-
-def registered_sequences() -> list[str]:
-    return sorted(_SEQUENCES)
-
-
-def _suites():
-    """The suites module, or None while it is not available."""
-    try:
-        return importlib.import_module("mocap_gym.datasets.suites")
-    except ImportError:
-        return None
-
-
-def _suite_index() -> dict[str, list[str]]:
-    suites = _suites()
-    if suites is None:
-        return {}
-    out = {}
-    for suite in suites.suite_names():  # sequence_names() gives full names "suite/sequence"
-        out[suite] = [n.partition("/")[2] if "/" in n else n for n in suites.sequence_names(suite)]
-    return out
-
-
-def _import_object(spec: str) -> Any:
-    module, _, qual = spec.partition(":")
-    if not module or not qual:
-        raise ValueError(f"expected 'package.module:function', got {spec!r}")
-    obj: Any = importlib.import_module(module)
-    for part in qual.split("."):
-        obj = getattr(obj, part)
-    return obj
-
-
-def _portable(factory: Callable[[], Any] | str, name: str) -> str:
-    """How a worker process finds a registered factory: 'py:module:qualname' or 'reg:name'."""
-    if isinstance(factory, str):
-        return f"py:{factory}"
-    module = getattr(factory, "__module__", None)
-    qual = getattr(factory, "__qualname__", "")
-    if module and module != "__main__" and "<" not in qual:
-        return f"py:{module}:{qual}"
-    return f"reg:{name}"
-
-
-def _expand_sequence(
-    entry: str, index: dict[str, list[str]]
-) -> tuple[list[tuple[str, str, str]], str | None]:
-    """``entry`` → ([(ref, short name, source)], problem or None)."""
-    if not isinstance(entry, str) or not entry:
-        return [], f"a sequence entry is a non-empty string, got {entry!r}"
-    if entry in _SEQUENCES:
-        return [(entry, entry, _portable(_SEQUENCES[entry], entry))], None
-    if ":" in entry:
-        try:
-            obj = _import_object(entry)
-        except (ImportError, AttributeError, ValueError) as e:
-            return [], f"sequence {entry!r}: cannot import it ({type(e).__name__}: {e})"
-        if not callable(obj):
-            return [], f"sequence {entry!r} is not a callable returning a Sequence"
-        short = entry.rpartition(":")[2].rpartition(".")[2]
-        return [(entry, short, f"py:{entry}")], None
-    if entry in index:
-        return [(f"{entry}/{s}", s, f"suite:{entry}/{s}") for s in index[entry]], None
-    suite, sep, seq = entry.partition("/")
-    if sep and suite in index:
-        if seq in index[suite]:
-            return [(entry, seq, f"suite:{entry}")], None
-        close = difflib.get_close_matches(seq, index[suite], n=5, cutoff=0.5)
-        return [], (
-            f"sequence {seq!r} is not in suite {suite!r}; close matches: "
-            f"{', '.join(close) or 'none'} (suite holds {', '.join(index[suite])})"
-        )
-    known = [*index, *(f"{s}/{q}" for s, qs in index.items() for q in qs), *_SEQUENCES]
-    close = difflib.get_close_matches(entry, known, n=5, cutoff=0.5)
-    hint = "" if index else " (the suites module mocap_gym.datasets.suites is not available)"
-    return [], (
-        f"unknown sequence {entry!r}; close matches: {', '.join(close) or 'none'}. Use a suite "
-        f"({', '.join(index) or 'none known'}), 'suite/sequence', a name given to "
-        f"register_sequence(), or 'package.module:function'{hint}"
-    )
-
-
-def load_sequence(source: str):
-    """Load the Sequence a :class:`RunSpec` points to (``RunSpec.source``)."""
-    kind, _, rest = source.partition(":")
-    if kind == "suite":
-        suites = _suites()
-        if suites is None:
-            raise ImportError("mocap_gym.datasets.suites is not available in this process")
-        return suites.get_sequence(rest)
-    if kind == "py":
-        return _import_object(rest)()
-    if kind == "reg":
-        if rest not in _SEQUENCES:
-            raise ValueError(
-                f"sequence {rest!r} was registered with a factory that is not importable "
-                "(a lambda, a local or a __main__ function) and this worker process does not "
-                "know it: use the serial executor, or register a module-level function"
-            )
-        factory = _SEQUENCES[rest]
-        return _import_object(factory)() if isinstance(factory, str) else factory()
-    raise ValueError(f"bad sequence source {source!r}")
+register_sequence = _resolver.register_sequence
+unregister_sequence = _resolver.unregister_sequence
+registered_sequences = _resolver.registered_sequences
+load_source = _resolver.load_source
+load_sequence = load_source
+_expand_sequence = _resolver.expand_sequence
+_suite_index = _resolver.suite_index
 
 
 # --------------------------------------------------------------------------------------------
@@ -315,6 +197,16 @@ class RunSpec:
     resolution: tuple[int, int] | None
     frames: tuple[int, int | None] | None
     model_subject: str
+    protocol: str = "paper"  # the protocol's name (written in the results)
+    protocol_json: str = ""  # its content, canonical JSON (what the worker runs)
+
+    def protocol_object(self):
+        """The :class:`~mocap_gym.problem.Protocol` this run is measured under."""
+        from mocap_gym.problem import Protocol, get_protocol
+
+        if not self.protocol_json:
+            return get_protocol(self.protocol)
+        return Protocol.from_dict(json.loads(self.protocol_json), f"protocol of run {self.run_id}")
 
     @property
     def hierarchical(self) -> bool:
@@ -383,7 +275,8 @@ class Grid:
     backend          str                      "fast"          rendering backend
     resolution       (int, int) | None        None            working (width, height); None: native
     frames           int | (int, int) | None  None            first N frames / [start, stop) / all
-    model_subject    str                      "sequence"      see :class:`~mocap_gym.envs.problem.Tracking`
+    model_subject    str                      "sequence"      see :class:`~mocap_gym.problem.SequenceProblem`
+    protocols        list[str | table]        ["fair"]        tracking protocols: names, TOML paths or tables
     name             str                      "custom"        a label (not part of run identity)
     description      str                      ""              free text
     ===============  =======================  ==============  ==========================================
@@ -399,10 +292,29 @@ class Grid:
     resolution: tuple[int, int] | None = None
     frames: int | tuple[int, int | None] | None = None
     model_subject: str = "sequence"
+    protocols: list[Any] = field(default_factory=lambda: [DEFAULT_PROTOCOL])
     name: str = "custom"
     description: str = ""
 
     def __post_init__(self) -> None:
+        from mocap_gym.problem import Protocol, resolve_protocol
+
+        if isinstance(self.protocols, str | Mapping | Protocol):
+            self.protocols = [self.protocols]
+        resolved, bad = [], []
+        for p in self.protocols or []:
+            try:
+                resolved.append(resolve_protocol(p))
+            except ValueError as e:
+                bad.append(str(e))
+        if bad:
+            raise GridError(bad)
+        if not resolved:
+            raise GridError(["the grid needs at least one protocol (e.g. protocols = ['fair'])"])
+        names = [p.name for p in resolved]
+        if len(set(names)) != len(names):
+            raise GridError([f"protocol names must differ within a grid, got {names}"])
+        self.protocols = resolved
         if isinstance(self.algorithms, str | Mapping):
             self.algorithms = [self.algorithms]
         problems = []
@@ -498,6 +410,7 @@ class Grid:
             "seed": int(self.seed),
             "backend": self.backend,
             "model_subject": self.model_subject,
+            "protocols": [p.to_dict() for p in self.protocols],
         }
         if self.resolution is not None:
             out["resolution"] = list(self.resolution)
@@ -552,8 +465,15 @@ class Grid:
         return out
 
     def runs(self) -> list[RunSpec]:
-        """Every run, in a fixed order (algorithm, layout, budget, sequence, seed)."""
+        """Every run, in a fixed order (protocol, algorithm, layout, budget, sequence, seed)."""
+        out = []
+        for protocol in self.protocols:
+            out += self._runs(protocol)
+        return out
+
+    def _runs(self, protocol) -> list[RunSpec]:
         context = self.context()
+        proto_json = _canonical_json(protocol.to_dict())
         fr = self.frame_range()
         seqs = self.expanded_sequences()
         out = []
@@ -569,6 +489,7 @@ class Grid:
                                 "budget": int(budget),
                                 "sequence": ref,
                                 "seed": int(s),
+                                "protocol": proto_json,
                             }
                             digest = _identity(coords, context)
                             out.append(
@@ -587,6 +508,8 @@ class Grid:
                                     resolution=self.resolution,
                                     frames=fr,
                                     model_subject=self.model_subject,
+                                    protocol=protocol.name,
+                                    protocol_json=proto_json,
                                 )
                             )
         return out
@@ -594,13 +517,15 @@ class Grid:
     def size(self) -> dict[str, int]:
         n_seq = len(self.expanded_sequences())
         n = (
-            len(self.algorithms)
+            len(self.protocols)
+            * len(self.algorithms)
             * len(self.layouts)
             * len(self.budgets)
             * n_seq
             * len(self.seed_indices())
         )
         return {
+            "protocols": len(self.protocols),
             "algorithms": len(self.algorithms),
             "layouts": len(self.layouts),
             "budgets": len(self.budgets),
@@ -716,8 +641,6 @@ class Grid:
     def _check_algorithms(self, layouts: Iterable[Any]) -> list[str]:
         """Build each optimizer once per (layout, budget) with its options; collect the errors."""
         import optimizers
-        from mocap_gym.body.layouts import PAPER_HIERARCHY
-        from optimizers.hierarchical import apportion
 
         problems: list[str] = []
         layouts = list(layouts)
@@ -754,50 +677,19 @@ class Grid:
             seen: set[str] = set()
             for layout in layouts:
                 for budget in budgets:
-                    msg = self._try_build(
-                        optimizers, apportion, PAPER_HIERARCHY, algo, layout, budget
-                    )
+                    msg = self._try_build(algo, layout, budget)
                     if msg and msg not in seen:
                         seen.add(msg)
                         problems.append(msg)
         return problems
 
-    @staticmethod
-    def _try_build(
-        optimizers, apportion, hierarchy, algo: Algorithm, layout, budget: int
-    ) -> str | None:
-        dim = layout.dim
-        opts = dict(algo.options)
-        hierarchical = algo.hierarchical
-        if algo.optimizer == "psapf" and "partitions" not in opts:
-            # as the tracker does: PSAPF partitions the space like the hierarchy, by itself
-            opts["partitions"] = [b.tolist() for b in layout.blocks(hierarchy)]
-            hierarchical = False
+    def _try_build(self, algo: Algorithm, layout, budget: int) -> str | None:
+        from mocap_gym.problem import validate_algorithm
+
         where = f"{algo.name!r} with options {algo.options_json} on the {layout.name}-DOF layout at budget {budget}"
-        try:
-            if not hierarchical:
-                optimizers.make(
-                    algo.optimizer, dim=dim, budget=budget, rng=0, x0=np.zeros(dim), **opts
-                )
-                return None
-            blocks = layout.blocks(hierarchy)
-            optimizers.make(
-                algo.optimizer,
-                dim=dim,
-                budget=budget,
-                rng=0,
-                x0=np.zeros(dim),
-                hierarchy=blocks,
-                **opts,
-            )
-            for block, share in zip(blocks, apportion(budget, [1.0] * len(blocks)), strict=True):
-                if share < 1:
-                    return (
-                        f"{where}: the hierarchy's {len(blocks)} steps get less than one "
-                        "evaluation each; raise the budget"
-                    )
-                n = len(block)
-                optimizers.make(algo.optimizer, dim=n, budget=share, rng=0, x0=np.zeros(n), **opts)
-        except (ValueError, TypeError) as e:
-            return f"{where} cannot be built: {e}"
+        for protocol in self.protocols:
+            try:
+                validate_algorithm(algo.name, layout.name, budget, protocol, dict(algo.options))
+            except (ValueError, TypeError) as e:
+                return f"{where} under protocol {protocol.name!r} cannot be built: {e}"
         return None
