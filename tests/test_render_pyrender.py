@@ -532,3 +532,16 @@ def test_renderers_share_one_context_and_close(rig, body, parts_renderer):
     with pytest.raises(ValueError, match="closed"):
         other.render(body.rest_pose())
     other.close()  # idempotent
+
+
+def test_gl_camera_helpers_are_public_and_old_names_alias_them():
+    """The GL camera helpers live in rendering.gl_camera; the backend's private names remain."""
+    from mocap_gym.rendering import gl_camera, pyrender_backend
+
+    assert pyrender_backend._CV_TO_GL is gl_camera.CV_TO_GL
+    assert pyrender_backend._look_along is gl_camera.look_along
+    assert pyrender_backend._pinhole_coords is gl_camera.pinhole_coords
+    assert pyrender_backend._skew_camera_class is gl_camera.skew_camera_class
+    pose = gl_camera.look_along(np.array([0.0, 0.0, -1.0]))
+    np.testing.assert_allclose(pose[:3, 2], [0.0, 0.0, 1.0])  # lights shine along their -z
+    np.testing.assert_allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-12)

@@ -72,7 +72,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cache
 from typing import Any, ClassVar
 
 import cv2
@@ -88,17 +87,26 @@ from mocap_gym.rendering.gl import (
     render_lock,
     shared_offscreen,
 )
+from mocap_gym.rendering.gl_camera import (
+    CV_TO_GL,
+    MAX_UNDISTORT_ERROR,  # noqa: F401 - re-exported (its earlier home)
+    look_along,
+    pinhole_coords,
+    skew_camera_class,
+)
+
+# The earlier private names (mocap_gym.rendering.scene_gl used them), kept as aliases.
+_CV_TO_GL = CV_TO_GL
+_look_along = look_along
+_pinhole_coords = pinhole_coords
+_skew_camera_class = skew_camera_class
 
 __all__ = ["PyrenderRenderer"]
 
-#: OpenCV camera axes (x right, y down, z forward) → OpenGL camera axes (x right, y up, z back).
-_CV_TO_GL = np.diag([1.0, -1.0, -1.0])
 #: Skin-like base colour (linear RGBA) of the default material.
 SKIN_RGBA = (0.78, 0.57, 0.47, 1.0)
 #: Direction the default light travels (world frame, Z up): from above, front-left of the subject.
 LIGHT_DIRECTION = (0.35, 0.45, -0.82)
-#: Largest re-projection error (px) accepted when inverting a camera's distortion.
-MAX_UNDISTORT_ERROR = 1e-3
 _SKIN_CHUNK = 64  # poses skinned at once (13k vertices each)
 #: How lens distortion is drawn: pre-distorted vertices (exact) or the pinhole image warped.
 DISTORTIONS = ("geometry", "warp")
@@ -106,40 +114,6 @@ DISTORTIONS = ("geometry", "warp")
 MAX_EDGE_PX = 8.0
 #: Finest subdivision level of a hull (each level halves the edge bound).
 MAX_LEVEL = 6
-
-
-@cache
-def _skew_camera_class() -> type:
-    """pyrender ``IntrinsicsCamera`` plus Bouguet's skew (defined once pyrender is imported)."""
-    pyrender = import_pyrender()
-
-    class _SkewIntrinsicsCamera(pyrender.IntrinsicsCamera):
-        """``IntrinsicsCamera`` whose projection also applies ``u += fx * alpha_c * y``."""
-
-        def __init__(self, fx, fy, cx, cy, alpha_c, znear, zfar):
-            super().__init__(fx=fx, fy=fy, cx=cx, cy=cy, znear=znear, zfar=zfar)
-            self.alpha_c = float(alpha_c)
-
-        def get_projection_matrix(self, width=None, height=None):
-            P = super().get_projection_matrix(width, height)
-            # y_gl = -y_cv, so fx*alpha_c*y_cv/z enters the x row as -2*fx*alpha_c/width * y_gl.
-            P[0][1] = -2.0 * self.fx * self.alpha_c / float(width)
-            return P
-
-    return _SkewIntrinsicsCamera
-
-
-def _look_along(direction: np.ndarray) -> np.ndarray:
-    """A (4, 4) pose whose -z axis is ``direction`` (pyrender lights shine along their -z)."""
-    d = np.asarray(direction, dtype=np.float64)
-    z = -d / np.linalg.norm(d)
-    helper = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    pose = np.eye(4)
-    pose[:3, 0], pose[:3, 1], pose[:3, 2] = x, y, z
-    return pose
 
 
 @dataclass
@@ -300,34 +274,6 @@ class _Hull:
     edges: np.ndarray  # (E, 2)
 
 
-def _pinhole_coords(cam: Camera) -> tuple[np.ndarray, np.ndarray] | None:
-    """Per image pixel centre, where its ray meets the undistorted pinhole image (px).
-
-    Returns ``(u, v)`` (H, W) float64 in the camera's own pinhole pixel frame (same ``fc``,
-    ``cc``, ``alpha_c``, no distortion), or ``None`` when the camera has no distortion.
-    """
-    if not np.any(cam.kc):
-        return None
-    jj, ii = np.meshgrid(np.arange(cam.width, dtype=np.float64), np.arange(cam.height))
-    uv = np.stack([jj, ii], axis=-1)
-    xy = cam.normalized_from_pixels(uv, iterations=50)
-    x, y = xy[..., 0], xy[..., 1]
-    # Check the inversion by projecting forward through the distortion.
-    ud, vd = distort_project(x, y, np.ones_like(x), cam.fc, cam.cc, np.asarray(cam.alpha_c), cam.kc)
-    err = np.hypot(ud - jj, vd - ii)
-    if not np.all(np.isfinite(err)) or err.max() > MAX_UNDISTORT_ERROR:
-        bad = ~(err <= MAX_UNDISTORT_ERROR)
-        raise ValueError(
-            f"camera {cam.name!r}: the lens distortion kc={cam.kc.tolist()} cannot be inverted over "
-            f"the image ({int(bad.sum())} of {bad.size} pixels re-project more than "
-            f"{MAX_UNDISTORT_ERROR} px off, worst {np.nanmax(err):.3g} px); the model folds over "
-            f"inside the image, so the calibration is not a real lens's"
-        )
-    u = cam.fc[0] * (x + cam.alpha_c * y) + cam.cc[0]
-    v = cam.fc[1] * y + cam.cc[1]
-    return u, v
-
-
 class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
     """Silhouettes and colour images through pyrender (OpenGL: EGL or OSMesa), exact.
 
@@ -402,7 +348,7 @@ class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
         # --- the canvas: the image at scale s, or (warp) every camera's undistorted pinhole,
         # padded to cover its image's rays. _pinhole_coords also rejects folding calibrations.
         s = self.supersample
-        coords = [_pinhole_coords(c) for c in rig.cameras]
+        coords = [pinhole_coords(c) for c in rig.cameras]
         pads, need_w, need_h = [], W, H
         for uv in coords:
             if uv is None or not warp:
@@ -418,7 +364,7 @@ class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
 
         # --- scene: cameras, light, body
         self._scene = pyrender.Scene(bg_color=(0.0, 0.0, 0.0, 0.0), ambient_light=(ambient,) * 3)
-        skew_cls = _skew_camera_class()
+        skew_cls = skew_camera_class()
         self._views: list[_View] = []
         for c, uv, (px, py) in zip(rig.cameras, coords, pads, strict=True):
             cx, cy = c.cc[0] + px, c.cc[1] + py  # pinhole principal point on the canvas
@@ -433,7 +379,7 @@ class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
                 zfar=zfar,
             )
             pose = np.eye(4)
-            pose[:3, :3] = c.R.T @ _CV_TO_GL
+            pose[:3, :3] = c.R.T @ CV_TO_GL
             pose[:3, 3] = c.center
             node = self._scene.add(gl_cam, pose=pose, name=f"camera {c.name}")
             if not warp or (uv is None and s == 1):
@@ -453,7 +399,7 @@ class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
             self._views.append(view)
         self._scene.add(
             pyrender.DirectionalLight(color=np.ones(3), intensity=float(light)),
-            pose=_look_along(np.array(LIGHT_DIRECTION)),
+            pose=look_along(np.array(LIGHT_DIRECTION)),
             name="light",
         )
         self._material = pyrender.MetallicRoughnessMaterial(

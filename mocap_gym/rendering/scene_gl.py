@@ -19,8 +19,8 @@ It uses the process's one GL context (:func:`mocap_gym.rendering.gl.shared_offsc
 
 The scene is taken by its attributes (room size, textures, clutter items, lights: see
 :class:`~mocap_gym.datasets.synthetic.scene.Scene`); this module imports nothing from
-:mod:`mocap_gym.datasets`. It still uses four private helpers of
-:mod:`mocap_gym.rendering.pyrender_backend` (the skewed pinhole camera, light poses, pixel
+:mod:`mocap_gym.datasets`. It shares the camera helpers of the pyrender backend, public in
+:mod:`mocap_gym.rendering.gl_camera` (the skewed pinhole camera, light poses, pixel
 coordinates, the OpenCV-to-GL axes).
 
 Units: mm; world frame Z up (floor at ``z = 0``).
@@ -223,11 +223,11 @@ class SceneRenderer(SharedContextUser):
         zfar: float = 40_000.0,
     ) -> None:
         from mocap_gym.rendering.gl import import_pyrender, shared_offscreen
-        from mocap_gym.rendering.pyrender_backend import (
-            _CV_TO_GL,
-            _look_along,
-            _pinhole_coords,
-            _skew_camera_class,
+        from mocap_gym.rendering.gl_camera import (
+            CV_TO_GL,
+            look_along,
+            pinhole_coords,
+            skew_camera_class,
         )
 
         if isinstance(supersample, bool) or not isinstance(supersample, (int, np.integer)):
@@ -248,7 +248,7 @@ class SceneRenderer(SharedContextUser):
 
         coords = []
         for c in rig.cameras:
-            uv = _pinhole_coords(c)
+            uv = pinhole_coords(c)
             if uv is None:
                 jj, ii = np.meshgrid(np.arange(c.width, dtype=np.float64), np.arange(c.height))
                 uv = (jj, ii)
@@ -266,7 +266,7 @@ class SceneRenderer(SharedContextUser):
         self._scene = pyrender.Scene(
             bg_color=(*scene.sky_color, 1.0), ambient_light=(scene.ambient,) * 3
         )
-        skew_cls = _skew_camera_class()
+        skew_cls = skew_camera_class()
         self._views: list[_View] = []
         for c, (u, v), (px, py) in zip(rig.cameras, coords, pads, strict=True):
             cx, cy = c.cc[0] + px, c.cc[1] + py
@@ -275,7 +275,7 @@ class SceneRenderer(SharedContextUser):
                 alpha_c=c.alpha_c, znear=znear, zfar=zfar,
             )  # fmt: skip
             pose = np.eye(4)
-            pose[:3, :3] = c.R.T @ _CV_TO_GL
+            pose[:3, :3] = c.R.T @ CV_TO_GL
             pose[:3, 3] = c.center
             node = self._scene.add(gl_cam, pose=pose, name=f"camera {c.name}")
             mu = (u + px).astype(np.float32)  # on the scale-1 canvas
@@ -284,12 +284,12 @@ class SceneRenderer(SharedContextUser):
             self._views.append(_View(c, node, mu, mv, nn1, nn2, gl_cam, gl_cam.cx, gl_cam.cy))
         self._main_light = self._scene.add(
             pyrender.DirectionalLight(color=np.ones(3), intensity=scene.light_intensity),
-            pose=_look_along(np.array(scene.light_direction)),
+            pose=look_along(np.array(scene.light_direction)),
             name="main light",
         )
         self._scene.add(
             pyrender.DirectionalLight(color=np.ones(3), intensity=scene.fill_intensity),
-            pose=_look_along(np.array(scene.fill_direction)),
+            pose=look_along(np.array(scene.fill_direction)),
             name="fill light",
         )
         self._bg_nodes = [self._scene.add(m, name=n) for n, m in _room_meshes(pyrender, scene)]
