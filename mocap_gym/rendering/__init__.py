@@ -2,8 +2,9 @@
 
 Backends, by name (:func:`backends`, :func:`make_renderer`):
 
-* ``"fast"`` (default): :class:`mocap_gym.rendering.fast.FastRenderer`, numba scan-line spans of
-  the rigid tracking model's part hulls; CPU, single-threaded.
+* ``"fast"`` (default): :class:`mocap_gym.rendering.fast.FastRenderer`, numba scan-line spans;
+  CPU, single-threaded. Geometries ``"parts"`` (the rigid tracking model's 16 hulls, the
+  default) and ``"skinned"`` (the decimated skinned mesh, IoU ≈ 0.98 against the full one).
 * ``"pyrender"``: :class:`mocap_gym.rendering.pyrender_backend.PyrenderRenderer`, OpenGL via
   pyrender, the correctness reference and visualiser. Imported lazily, so this package imports
   without pyrender installed.
@@ -40,7 +41,11 @@ def backend_class(backend: str) -> type[SilhouetteRenderer]:
 def make_renderer(
     backend: str, rig, body, geometry: str = "parts", **kw: Any
 ) -> SilhouetteRenderer:
-    """Build the renderer ``backend`` for a camera rig and a body; ``kw`` go to its constructor."""
+    """Build the renderer ``backend`` for a camera rig and a body; ``kw`` go to its constructor.
+
+    ``geometry``: ``"parts"`` or ``"skinned"`` (both backends); an unknown one is a ValueError
+    listing the backend's ``GEOMETRIES``.
+    """
     return backend_class(backend)(rig, body, geometry, **kw)
 
 

@@ -23,7 +23,7 @@ per camera:
    without touching a mask, or painted (``render``).
 
 Only the contour (about 600 of 3,000 edges) is scan-converted, which keeps a non-convex mesh of
-2,000 triangles within about 1.4x the time of the 16 convex hulls (docs/performance.md).
+2,000 triangles within about 1.2-1.5x the time of the 16 convex hulls (docs/performance.md).
 """
 
 from __future__ import annotations

@@ -93,7 +93,7 @@ def mesh_edges(faces: np.ndarray) -> np.ndarray:
 
 
 class FastRenderer(SilhouetteRenderer):
-    """Fast CPU renderer of the rigid tracking model; see the module docstring."""
+    """Fast CPU renderer of the tracking model, ``"parts"`` or ``"skinned"``; see the module docstring."""
 
     name: ClassVar[str] = "fast"
     GEOMETRIES: ClassVar[tuple[str, ...]] = GEOMETRIES
