@@ -14,7 +14,7 @@ Two forms::
         --out data/walk_S2 --frames 0:120 --size 640x480 --seed 3 [--ideal-masks]
 
 Suites and their cache are described in :mod:`mocap_gym.datasets.suites`; recordings in
-:mod:`mocap_gym.datasets.recording`. Progress bars (tqdm) show on stderr; ``--quiet`` hides them.
+:mod:`mocap_gym.datasets.synthetic.recording`. Progress bars (tqdm) show on stderr; ``--quiet`` hides them.
 """
 
 from __future__ import annotations

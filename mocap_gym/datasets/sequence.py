@@ -2,8 +2,9 @@
 
 A :class:`Sequence` is what the environment and the tracker consume: a calibrated camera rig,
 per-frame foreground masks (lazily loaded, memory bounded), and the ground truth. Sources: the
-on-disk format (:mod:`mocap_gym.datasets.format`), synthetic recordings
-(:mod:`mocap_gym.datasets.recording`), the HumanEva-I loader (:mod:`mocap_gym.datasets.humaneva`).
+on-disk format (:mod:`mocap_gym.datasets.formats.disk`), synthetic recordings
+(:mod:`mocap_gym.datasets.synthetic.recording`), the HumanEva-I loader
+(:mod:`mocap_gym.datasets.formats.humaneva`).
 
 Ground truth: ``markers`` (T, 15, 3) mm, the HumanEva virtual joints of
 :data:`mocap_gym.body.skeleton.MARKERS` (NaN where unknown), ``valid`` (T,) bool frames that

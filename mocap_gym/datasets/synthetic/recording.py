@@ -4,12 +4,12 @@
 (:data:`mocap_gym.body.mesh.SUBJECTS`, a shape different from the tracking model) into the
 sequence a tracker consumes, the way a real studio does:
 
-1. **Empty scene.** The :class:`~mocap_gym.datasets.scene.Scene` is rendered once per camera
-   (:meth:`~mocap_gym.datasets.scene.SceneRenderer.render_background`); ``background_frames``
+1. **Empty scene.** The :class:`~mocap_gym.datasets.synthetic.scene.Scene` is rendered once per camera
+   (:meth:`~mocap_gym.rendering.scene_gl.SceneRenderer.render_background`); ``background_frames``
    noisy, flickering exposures of it train one per-pixel colour model per camera
-   (:class:`~mocap_gym.datasets.background.BackgroundModel`, Horprasert et al., paper §3.2).
+   (:class:`~mocap_gym.datasets.synthetic.background.BackgroundModel`, Horprasert et al., paper §3.2).
 2. **Frames.** Per frame the skinned subject (linear blend skinning of the MakeHuman mesh, with
-   clothes and skin colours, :data:`~mocap_gym.datasets.scene.SUBJECT_COLORS`) is rendered *in*
+   clothes and skin colours, :data:`~mocap_gym.datasets.synthetic.scene.SUBJECT_COLORS`) is rendered *in*
    the scene: the GL depth test lets clutter in front occlude it. Its cast shadow (its vertices
    projected onto the floor along the main light, per-part hulls, a soft penumbra) darkens the
    floor towards the floor's look without the main light. The subject's pixels are pasted over
@@ -36,7 +36,7 @@ Randomness: one integer ``seed``; the background training frames and every frame
 draw from independent streams ``numpy.random.default_rng([seed, stream, t])``, so a frame's noise
 does not depend on how many frames were generated before it.
 
-Everything is written through :class:`~mocap_gym.datasets.format.SequenceWriter`: an interrupted
+Everything is written through :class:`~mocap_gym.datasets.formats.disk.SequenceWriter`: an interrupted
 recording leaves only a ``NAME.partial`` folder that no reader accepts.
 """
 
