@@ -105,6 +105,16 @@ def test_motion_energy_is_mean_squared_joint_speed():
         motion_energy(np.zeros((1, 2, 3)))
 
 
+def test_one_burst_of_action_is_shared():
+    e = np.full(99, 0.1)
+    e[40:60] = 5.0  # one burst: every window of 20 frames away from it is weak
+    first = next_window(e, 20, [], min_share=0.8)
+    assert next_window(e, 20, [first], min_share=0.8) - first in range(-9, 10)
+    assert abs(next_window(e, 20, [first]) - first) >= 10  # min_share 0: kept away
+    with pytest.raises(ValueError, match="min_share"):
+        next_window(e, 20, [], min_share=2.0)
+
+
 def test_the_most_energetic_window_is_found():
     e = np.zeros(99)
     e[60:70] = 1.0  # a burst of motion

@@ -141,26 +141,31 @@ def test_v1_windows_are_fixed_fractions():
 
 
 def test_real_motion_windows_have_maximal_motion_energy():
-    """S1's window is the clip's most energetic 60 frames; S2 and S3 keep half a window away."""
+    """S1's window is the clip's most energetic 60 frames; S2 and S3 keep half a window away
+    from the earlier windows wherever the clip has another window with 80 % of that energy."""
     from mocap_gym.datasets.motion.cmu_asset import load_cmu_motion
     from mocap_gym.datasets.motion.windows import motion_energy, window_scores
 
     for action in suites.ACTIONS:
-        starts = {}
+        chosen = []
         for subject in suites.SUBJECT_NAMES:
             poses, desc = sequence_motion(f"builtin-small/{subject}_{action}")
             a, b = desc["frames"]
             assert b - a == 60 == len(poses)
-            starts[subject] = a
             clip = load_cmu_motion(subject, action)
             np.testing.assert_allclose(  # the window's poses, up to turning and centring
                 poses[:, 6:], clip[a:b, 6:], atol=1e-9
             )
-        e = motion_energy(load_body("S1").markers(load_cmu_motion("S1", action)))
-        scores = window_scores(e, 60)
-        assert starts["S1"] == int(np.argmax(scores))
-        assert abs(starts["S2"] - starts["S1"]) >= 30
-        assert min(abs(starts["S3"] - starts["S1"]), abs(starts["S3"] - starts["S2"])) >= 30
+            scores = window_scores(motion_energy(load_body(subject).markers(clip)), 60)
+            far = np.array([all(abs(s - c) >= 30 for c in chosen) for s in range(len(scores))])
+            strong = scores >= 0.8 * scores.max()
+            if not chosen:
+                assert a == int(np.argmax(scores))
+            elif (far & strong).any():
+                assert far[a] and scores[a] == scores[far & strong].max()
+            chosen.append(a)
+        if action != "gesturing":  # a walk and a boxing bout have room for three subjects
+            assert len(set(chosen)) == 3 and min(abs(chosen[1] - chosen[0]), 99) >= 30
 
 
 def test_full_variant_takes_the_whole_clip():
@@ -420,6 +425,11 @@ def test_exact_masks_and_their_quality(tmp_path):
     q = sequence_mask_quality(seq)
     assert q["frames"] == 60
     assert q["iou_min"] == q["precision_min"] == q["recall_min"] == 1.0
+    from tests.conftest import make_toy_sequence
+
+    toy = make_toy_sequence(2)
+    with pytest.raises(ValueError, match="no exact silhouettes"):
+        sequence_mask_quality(toy)
 
 
 @pytest.mark.slow

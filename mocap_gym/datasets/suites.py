@@ -39,7 +39,8 @@ v1 full    120          640x480   60     jpg     ``builtin-v1`` / ``cmu-v1`` onl
 **Windows** (version 2). Each sequence is the stretch of its clip where the action happens: the
 window of maximal joint motion energy (mean squared speed of the subject's 15 virtual joints,
 root translation included), S1 first, then S2 and S3 each at least half a window away from the
-starts already chosen where the clip allows (:mod:`mocap_gym.datasets.motion.windows`). The full
+starts already chosen where the clip has another window with 80 % of the best one's energy, and
+closer (down to the same window) where it has not (:mod:`mocap_gym.datasets.motion.windows`). The full
 variant takes the whole clip (the walk: the longest stretch that fits the capture area). A walk
 is turned to run along the capture square's diagonal and centred; its root stays within
 ``|x|, |y| <= 1 m``; the other actions are centred on the origin. Version 1 used fixed fractions
@@ -125,6 +126,9 @@ _SUBJECT_START = {"S1": 0.15, "S2": 0.5, "S3": 0.85}
 _WALK_RADIUS_MM = 900.0
 #: Seconds of procedural motion each subject's stretch is chosen from.
 _BUILTIN_SPAN_S = {"walking": 3.0, "gesturing": 4.0, "boxing": 2.4}
+#: Version-2 windows: a later subject's window has at least this share of the clip's best
+#: window energy (else it may overlap earlier subjects' windows).
+_MIN_SHARE = 0.8
 #: Half side of the square the walk's root must stay in (mm).
 _AREA_MM = 1000.0
 
@@ -379,7 +383,7 @@ def _energy_windows(name: SequenceName, motions: dict[str, np.ndarray]) -> dict[
     while True:
         chosen: list[int] = []
         for s in SUBJECT_NAMES:
-            chosen.append(next_window(energy[s], n, chosen))
+            chosen.append(next_window(energy[s], n, chosen, min_share=_MIN_SHARE))
         out = {s: slice(c, c + n) for s, c in zip(SUBJECT_NAMES, chosen, strict=True)}
         walk = name.action == "walking" and name.family.motion != "procedural"
         if not walk or n <= 2 or all(_fits(_to_diagonal(motions[s][w])) for s, w in out.items()):

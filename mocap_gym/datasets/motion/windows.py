@@ -7,10 +7,12 @@ The motion energy of frame step t is the mean over joints of the squared joint s
 (root translation included, so a walk's energy is mostly its speed). A window of n frames
 starting at s scores E(s) = Σ_{t=s}^{s+n−2} e(t), the energy of its n − 1 steps.
 :func:`energy_windows` picks k windows greedily: the first is the argmax of E; each next one is
-the argmax among the starts at least ``gap`` frames from every start already chosen (``gap`` =
-n/2 by default, shrunk, halving, while no start is far enough), so different subjects perform
-different, partly overlapping stretches of the clip, as HumanEva's subjects perform their own
-trials. Nothing is hand-picked: the windows follow from the clip and n.
+the argmax among the windows at least ``gap`` frames from every start already chosen (``gap`` =
+n/2 by default) whose energy is at least ``min_share`` of the best window's (the suites use 0.8),
+the gap shrinking, halving, while there is none. Different subjects then perform different,
+partly overlapping stretches of the clip where it has several stretches of action, as
+HumanEva's subjects perform their own trials, and share its one burst where it has one. Nothing
+is hand-picked: the windows follow from the clip and n.
 """
 
 from __future__ import annotations
@@ -38,17 +40,29 @@ def window_scores(energy: np.ndarray, n: int) -> np.ndarray:
     return c[n - 1 :] - c[: T - n + 1]
 
 
-def next_window(energy: np.ndarray, n: int, chosen: list[int], gap: int | None = None) -> int:
-    """The start of maximal window energy at least ``gap`` (default n/2; halved while no start
-    is that far) from every start in ``chosen``. Ties go to the earliest start."""
+def next_window(
+    energy: np.ndarray,
+    n: int,
+    chosen: list[int],
+    gap: int | None = None,
+    min_share: float = 0.0,
+) -> int:
+    """The start of maximal window energy at least ``gap`` frames (default n/2) from every start
+    in ``chosen``, among the windows with at least ``min_share`` of the best window's energy;
+    while there is none, the gap is halved (at gap 0 the best window itself is taken: a clip
+    with one burst of action gives every subject that burst). Ties go to the earliest start."""
+    if not 0.0 <= min_share <= 1.0:
+        raise ValueError(f"min_share must be in [0, 1], got {min_share!r}")
     score = window_scores(energy, n)
     starts = np.arange(len(score))
+    strong = score >= min_share * score.max()
     g = n // 2 if gap is None else int(gap)
     while True:
-        ok = np.ones(len(starts), bool)
+        ok = strong.copy()
         for s in chosen:
             ok &= np.abs(starts - s) >= g
         if ok.any() or g == 0:
+            ok = ok if ok.any() else strong
             return int(starts[ok][np.argmax(score[ok])])
         g //= 2
 

@@ -103,6 +103,13 @@ def sequence_mask_quality(sequence: Any, frames: range | None = None) -> dict[st
     "recall_min", "frames"}``: the mean over frames and the worst frame. ValueError if the
     sequence has no exact silhouettes (a recording made without ``store_ideal``).
     """
+    from mocap_gym.datasets.formats.disk import DiskSequence
+
+    if not isinstance(sequence, DiskSequence) or not (sequence.path / "ideal_masks").is_dir():
+        raise ValueError(
+            f"sequence {getattr(sequence, 'name', sequence)!r} has no exact silhouettes to "
+            "compare its masks with (only synthetic recordings keep them, in ideal_masks/)"
+        )
     idx = range(len(sequence)) if frames is None else frames
     if len(idx) == 0:
         raise ValueError("sequence_mask_quality needs at least one frame")
