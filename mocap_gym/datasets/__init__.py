@@ -9,6 +9,7 @@
 * :mod:`~mocap_gym.datasets.suites`: the ``builtin`` and ``cmu`` suites (S1–S3 × walking,
   gesturing, boxing; small and full), generated on demand and cached;
 * :mod:`~mocap_gym.datasets.format`: the on-disk format (``docs/format.md``);
-* :mod:`~mocap_gym.datasets.humaneva`, :mod:`~mocap_gym.datasets.c3d`: the HumanEva-I loader;
+* :mod:`~mocap_gym.datasets.humaneva`: the HumanEva-I loader; :mod:`~mocap_gym.datasets.c3d`:
+  C3D points read and written through the ``c3d`` package;
 * :mod:`~mocap_gym.datasets.cli`: ``python -m mocap_gym.data generate | info | show``.
 """
