@@ -552,3 +552,19 @@ def test_sequence_writer_refuses_what_the_reader_would(tmp_path, kwargs, message
     with pytest.raises(ValueError, match=message):
         SequenceWriter(tmp_path / "w", default_rig(40, 30), **kwargs)
     assert not (tmp_path / "w.partial").exists()
+
+
+def test_asf_amc_files_that_are_not_text(tmp_path):
+    from mocap_gym.datasets.motion.asf_amc import read_asf, read_asf_amc
+
+    (tmp_path / "t.asf").write_bytes(b":units\n length \xff\xfe\n")
+    with pytest.raises(ValueError, match=r"t\.asf: not a UTF-8"):
+        read_asf(tmp_path / "t.asf")
+    (tmp_path / "t.asf").write_text(_ASF)
+    (tmp_path / "t.amc").write_bytes(_AMC.encode() + b"\xff")
+    with pytest.raises(ValueError, match=r"t\.amc: not a UTF-8"):
+        read_asf_amc(tmp_path / "t.asf", tmp_path / "t.amc")
+    (tmp_path / "t.amc").write_text(_AMC)
+    for fps in (0, -120, float("nan"), True):
+        with pytest.raises(ValueError, match=r"read_asf_amc: fps \(Hz\)"):
+            read_asf_amc(tmp_path / "t.asf", tmp_path / "t.amc", fps=fps)

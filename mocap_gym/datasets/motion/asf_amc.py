@@ -303,9 +303,17 @@ def parse_asf(text: str, path: str = "<string>") -> AsfSkeleton:
     )
 
 
+def _read_text(p: Path) -> str:
+    try:
+        return p.read_text(encoding="utf-8", errors="strict")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{p}: not a UTF-8/ASCII text file ({exc})") from None
+
+
 def read_asf(path: str | os.PathLike) -> AsfSkeleton:
+    """Read an ASF file; ``ValueError`` naming the file and line on malformed input."""
     p = Path(path)
-    return parse_asf(p.read_text(encoding="utf-8", errors="replace"), str(p))
+    return parse_asf(_read_text(p), str(p))
 
 
 def parse_amc(text: str, asf: AsfSkeleton, path: str = "<string>") -> dict[str, np.ndarray]:
@@ -386,7 +394,7 @@ def read_asf_amc(
     fps = real_number(fps, "read_asf_amc: fps (Hz)", positive=True)
     asf = read_asf(asf_path)
     amc_p = Path(amc_path)
-    vals = parse_amc(amc_p.read_text(encoding="utf-8", errors="replace"), asf, str(amc_p))
+    vals = parse_amc(_read_text(amc_p), asf, str(amc_p))
     return clip_from_asf_amc(asf, vals, fps, source=str(amc_p))
 
 
