@@ -568,3 +568,76 @@ def test_asf_amc_files_that_are_not_text(tmp_path):
     for fps in (0, -120, float("nan"), True):
         with pytest.raises(ValueError, match=r"read_asf_amc: fps \(Hz\)"):
             read_asf_amc(tmp_path / "t.asf", tmp_path / "t.amc", fps=fps)
+
+
+# ----------------------------------------------------------------------------- C3D, TRC
+@pytest.fixture(scope="module")
+def c3d_bytes(tmp_path_factory) -> bytes:
+    from mocap_gym.datasets.c3d import write_c3d
+
+    rng = np.random.default_rng(1)
+    p = tmp_path_factory.mktemp("c3d") / "a.c3d"
+    write_c3d(p, rng.uniform(-1000, 1000, (5, 3, 3)), ["A", "B", "C"], 100.0)
+    return p.read_bytes()
+
+
+@SETTINGS
+@given(cut=st.integers(1, 200))
+def test_c3d_truncated_anywhere_is_named(tmp_path, c3d_bytes, cut):
+    from mocap_gym.datasets.c3d import read_c3d
+
+    p = tmp_path / "cut.c3d"
+    p.write_bytes(c3d_bytes[: len(c3d_bytes) - 512 - cut])  # into the point data
+    with pytest.raises(ValueError, match=r"cut\.c3d: not a readable C3D file"):
+        read_c3d(p)
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(edits=st.lists(st.tuples(st.integers(0, 1023), st.integers(0, 255)), min_size=1, max_size=4))
+def test_c3d_damaged_header_or_parameters_read_or_raise_value_error(tmp_path, c3d_bytes, edits):
+    """Damaged bytes in the header or parameter section: a result or a ValueError, nothing else."""
+    from mocap_gym.datasets.c3d import read_c3d
+
+    b = bytearray(c3d_bytes)
+    for i, v in edits:
+        b[i] = v
+    p = tmp_path / "damaged.c3d"
+    p.write_bytes(bytes(b))
+    try:
+        c = read_c3d(p)
+    except ValueError as exc:
+        message = str(exc)
+    else:
+        message = None
+        assert c.points.ndim == 3 and c.points.shape[2] == 3
+    assert message is None or message.startswith(str(p))
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda ls: ls.__setitem__(0, "Nothing"), r"x\.trc:1: not a TRC file"),
+        (lambda ls: ls.__setitem__(2, ls[2].replace("60.0", "nan", 1)), r"x\.trc:3: .*DataRate"),
+        (
+            lambda ls: ls.__setitem__(2, ls[2].replace("\t15\t", "\t14\t", 1)),
+            r"x\.trc:4: 15 marker names, NumMarkers says 14",
+        ),
+        (lambda ls: ls.pop(), r"x\.trc: 1 data rows, NumFrames says 2"),
+        (
+            lambda ls: ls.__setitem__(7, ls[7].replace("1.000000", "abc", 1)),
+            r"x\.trc: data row 2: ",
+        ),
+        (lambda ls: ls.__setitem__(6, ls[6] + "\t1.0\t2.0"), r"x\.trc: data row 1 has 49 columns"),
+    ],
+)
+def test_trc_reader_names_bad_lines(tmp_path, edit, message):
+    from mocap_gym.tracking.export import export_trc, read_trc
+
+    p = export_trc(tmp_path / "x.trc", np.ones((2, 15, 3)), 60.0)
+    lines = p.read_text().splitlines()
+    edit(lines)
+    p.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ValueError, match=message):
+        read_trc(p)
