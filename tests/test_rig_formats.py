@@ -257,3 +257,11 @@ def test_easymocap_bad_files_are_named(tmp_path):
         load_easymocap(intri, extri)
     with pytest.raises(ValueError, match=r"nothere\.yml: missing"):
         load_easymocap(tmp_path / "nothere.yml", extri)
+
+
+@settings(max_examples=30, deadline=None)
+@given(name=st.text(alphabet=st.characters(blacklist_categories=("Cs",)), min_size=1, max_size=12))
+def test_pose2sim_any_camera_name_round_trips(tmp_path_factory, name):
+    rig = CameraRig((_CAM.replace(name=name),))
+    p = save_pose2sim_calib(rig, tmp_path_factory.mktemp("names") / "Calib.toml")
+    assert load_pose2sim_calib(p).names == (name,)
