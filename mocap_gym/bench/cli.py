@@ -304,6 +304,25 @@ def _references(df, meta: dict):
         return None
 
 
+#: Sub-folder of a results folder holding the runs' anytime logs (IOHprofiler format).
+ANYTIME_DIR = "anytime"
+
+
+def _anytime_logs(out: Path):
+    """The anytime logs of ``out/anytime`` (:func:`mocap_gym.bench.anytime.read_ioh`), or None
+    when there are none or they cannot be read (with a warning on stderr)."""
+    from mocap_gym.bench.anytime import read_ioh
+
+    folder = out / ANYTIME_DIR
+    if not folder.is_dir():
+        return None
+    try:
+        return read_ioh(folder)
+    except ValueError as e:
+        print(f"warning: anytime figures left out: {one_line(str(e))}", file=sys.stderr)
+        return None
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     import pandas as pd
 
@@ -328,6 +347,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     name = grid.get("name", "") if isinstance(grid, dict) else ""
     title = args.title or (f"mocap_gym benchmark: grid {name!r}" if name else "mocap_gym benchmark")
     refs = None if args.no_references else _references(df, meta)
+    anytime = _anytime_logs(Path(args.dir))
     try:
         path = write_report(
             df,
@@ -336,6 +356,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             alpha=args.alpha,
             references=refs,
             left_out=stored.problems,
+            anytime=anytime,
         )
     except (ValueError, OSError) as e:
         return _error(str(e))

@@ -3,7 +3,10 @@ the tables of :mod:`mocap_gym.bench.aggregate` and returns the path it wrote.
 
 * :func:`boxplots`: the paper's Fig. 7, error per frame per sequence and algorithm;
 * :func:`error_along_sequence`: mean error over seeds along the frames;
-* :func:`tradeoff`: mean run error against budget or wall time.
+* :func:`tradeoff`: mean run error against budget or wall time;
+* :func:`fixed_budget` and :func:`ecdf_targets`: anytime behaviour within a frame, from the
+  IOHprofiler logs of :mod:`mocap_gym.bench.anytime` (the table of
+  :func:`~mocap_gym.bench.anytime.read_ioh`).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-__all__ = ["boxplots", "error_along_sequence", "tradeoff"]
+__all__ = ["boxplots", "ecdf_targets", "error_along_sequence", "fixed_budget", "tradeoff"]
 
 _LINESTYLES = ("-", "--", ":", "-.")
 
@@ -195,4 +198,95 @@ def tradeoff(runs: pd.DataFrame, treatments: list[str], x: str, path: Path) -> P
     _legend_outside(fig, axes)
     what = "budget" if x == "budget" else "wall time"
     fig.suptitle(f"Error against {what} (precision/speed trade-off)")
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------------------------
+# Anytime figures, from the IOHprofiler logs (mocap_gym.bench.anytime.read_ioh)
+# --------------------------------------------------------------------------------------------
+def _anytime_grid(curves: pd.DataFrame, points: int = 60) -> np.ndarray:
+    """Evaluation counts to sample the step functions at: log-spaced from 1 to the largest."""
+    top = int(curves["evaluations"].max())
+    return np.unique(np.geomspace(1, max(top, 1), points).round().astype(np.int64))
+
+
+def _runs_on_grid(curves: pd.DataFrame, grid: np.ndarray, column: str) -> np.ndarray:
+    """``(n_runs, len(grid))``: each run's ``column`` at each evaluation count (the last
+    logged row at or before it; NaN past the run's end or before its first row)."""
+    out = []
+    for _, run in curves.groupby(["sequence", "dimension", "run"], sort=False):
+        e = run["evaluations"].to_numpy()
+        v = run[column].to_numpy(dtype=np.float64)
+        at = np.searchsorted(e, grid, side="right") - 1
+        row = np.where(at >= 0, v[np.clip(at, 0, None)], np.nan)
+        row[grid > e[-1]] = np.nan  # past the run's budget
+        out.append(row)
+    return np.vstack(out) if out else np.empty((0, grid.size))
+
+
+def fixed_budget(curves: pd.DataFrame, path: Path) -> Path:
+    """Fixed-budget view: the error of the best-so-far pose (mm) against evaluations spent
+    within the frame, median over every run (frame × seed × sequence) with the interquartile
+    band; one subplot per DOF, one line per algorithm (IOHprofiler name)."""
+    dims = sorted(curves["dimension"].unique())
+    algorithms = sorted(curves["algorithm"].unique())
+    colors = _colors(algorithms)
+    grid = _anytime_grid(curves)
+    fig, axes = _grid(len(dims), width=5.0, height=3.8)
+    for ax, dim in zip(axes, dims, strict=False):
+        for alg in algorithms:
+            sub = curves[(curves["dimension"] == dim) & (curves["algorithm"] == alg)]
+            if sub.empty:
+                continue
+            values = _runs_on_grid(sub, grid, "error_mm")
+            keep = np.isfinite(values).any(axis=0)
+            if not keep.any():
+                continue
+            q = np.nanpercentile(values[:, keep], [25, 50, 75], axis=0)
+            ax.plot(grid[keep], q[1], color=colors[alg], lw=1.3, label=alg)
+            ax.fill_between(grid[keep], q[0], q[2], color=colors[alg], alpha=0.15, lw=0)
+        ax.set_xscale("log")
+        ax.set_title(f"{dim} DOF")
+        ax.set_xlabel("evaluations in the frame")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("error of the best-so-far pose (mm)")
+    _legend_outside(fig, axes)
+    fig.suptitle("Fixed budget: median error (band: interquartile) over frames, seeds, sequences")
+    return _save(fig, path)
+
+
+def ecdf_targets(
+    curves: pd.DataFrame, path: Path, targets_mm: Sequence[float] = (25, 50, 75, 100, 150, 200)
+) -> Path:
+    """Fixed-target ECDF: the share of (run, target) pairs whose best-so-far pose has come
+    within the target error (mm) by each evaluation count (a target once reached counts as
+    reached); one subplot per DOF, one line per algorithm. Runs without ground truth (every
+    error NaN) are left out."""
+    targets = np.asarray(targets_mm, dtype=np.float64)
+    if targets.ndim != 1 or targets.size == 0 or not np.isfinite(targets).all():
+        raise ValueError(f"targets_mm must be finite numbers in mm, got {targets_mm!r}")
+    dims = sorted(curves["dimension"].unique())
+    algorithms = sorted(curves["algorithm"].unique())
+    colors = _colors(algorithms)
+    grid = _anytime_grid(curves)
+    fig, axes = _grid(len(dims), width=5.0, height=3.8)
+    for ax, dim in zip(axes, dims, strict=False):
+        for alg in algorithms:
+            sub = curves[(curves["dimension"] == dim) & (curves["algorithm"] == alg)]
+            values = _runs_on_grid(sub, grid, "error_mm") if not sub.empty else np.empty((0, 0))
+            values = values[np.isfinite(values).any(axis=1)] if values.size else values
+            if not values.size:
+                continue
+            ever = np.fmin.accumulate(np.where(np.isnan(values), np.inf, values), axis=1)
+            share = (ever[:, None, :] <= targets[None, :, None]).mean(axis=(0, 1))
+            ax.step(grid, share, where="post", color=colors[alg], lw=1.3, label=alg)
+        ax.set_xscale("log")
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_title(f"{dim} DOF")
+        ax.set_xlabel("evaluations in the frame")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("share of (run, target) pairs reached")
+    _legend_outside(fig, axes)
+    listed = ", ".join(f"{t:g}" for t in targets)
+    fig.suptitle(f"Fixed target ECDF, error targets {listed} mm")
     return _save(fig, path)

@@ -170,6 +170,7 @@ def write_report(
     alpha: float = 0.05,
     references: pd.DataFrame | None = None,
     left_out: Sequence[str] = (),
+    anytime: pd.DataFrame | None = None,
 ) -> Path:
     """Write the benchmark report for the results ``df`` into ``out_dir``.
 
@@ -183,6 +184,8 @@ def write_report(
             section out.
         left_out: one line per results file left out of ``df`` and why
             (:attr:`mocap_gym.bench.runner.StoredResults.problems`), listed under Data.
+        anytime: the anytime logs of the runs (:func:`mocap_gym.bench.anytime.read_ioh`), or
+            None; when given, the figures gain a fixed-budget and a fixed-target ECDF view.
 
     Returns:
         Path of ``out_dir/report.md``. Tables go to ``out_dir/tables``, figures to
@@ -204,6 +207,8 @@ def write_report(
     md += _friedman_section(inp)
     md += _wilcoxon_section(inp)
     md += _figures_section(inp)
+    if anytime is not None:
+        md += _anytime_section(anytime, inp.figures)
     md += _failed_section(inp)
     path = out / "report.md"
     path.write_text("\n".join(md), encoding="utf-8")
@@ -487,6 +492,25 @@ def _figures_section(inp: _Inputs) -> list[str]:
     p = fig.tradeoff(inp.runs, treatments, "wall_s", figures / "error_vs_wall_time.png")
     md += [f"![Error vs wall time](figures/{p.name})", ""]
     return md
+
+
+def _anytime_section(curves: pd.DataFrame, figures: Path) -> list[str]:
+    """Fixed-budget and fixed-target ECDF figures from the IOHprofiler logs."""
+    md = ["### Anytime behaviour within a frame (from the IOHprofiler logs)", ""]
+    if curves.empty:
+        return [*md, "_The anytime logs hold no run._", ""]
+    a = fig.fixed_budget(curves, figures / "anytime_fixed_budget.png")
+    b = fig.ecdf_targets(curves, figures / "anytime_ecdf.png")
+    return [
+        *md,
+        "Each run of a frame is one IOHprofiler run (function = sequence, dimension = DOF, "
+        "instance = frame); load the logs in IOHanalyzer for every other view.",
+        "",
+        f"![Fixed budget](figures/{a.name})",
+        "",
+        f"![ECDF of error targets](figures/{b.name})",
+        "",
+    ]
 
 
 def _failed_section(inp: _Inputs) -> list[str]:
