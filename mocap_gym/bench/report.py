@@ -24,50 +24,19 @@ the report says why.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from mocap_gym.bench import figures as fig
 from mocap_gym.bench import stats as st
+from mocap_gym.bench.markdown import fmt_cell as _fmt
+from mocap_gym.bench.markdown import fmt_p as _p
+from mocap_gym.bench.markdown import markdown_table
 
 __all__ = ["markdown_table", "write_report"]
-
-
-# --------------------------------------------------------------------------------------------
-# Formatting helpers
-# --------------------------------------------------------------------------------------------
-def _fmt(x: object) -> str:
-    """Format a cell: floats to 4 significant digits (p-values keep their exponent)."""
-    if isinstance(x, bool | np.bool_):
-        return "yes" if x else "no"
-    if isinstance(x, float | np.floating):
-        if math.isnan(x):
-            return "–"
-        if math.isinf(x):
-            return "∞" if x > 0 else "−∞"
-        return f"{x:.4g}"
-    return str(x).replace("|", "\\|").replace("\n", " ")
-
-
-def markdown_table(df: pd.DataFrame, index: bool = False) -> str:
-    """Render ``df`` as a GitHub-flavoured Markdown table (no dependency on tabulate)."""
-    if index:
-        df = df.reset_index()
-    if df.empty:
-        return "_(empty)_\n"
-    head = "| " + " | ".join(str(c) for c in df.columns) + " |"
-    sep = "|" + "|".join("---" for _ in df.columns) + "|"
-    body = ["| " + " | ".join(_fmt(v) for v in row) + " |" for row in df.itertuples(index=False)]
-    return "\n".join([head, sep, *body]) + "\n"
-
-
-def _p(x: float) -> str:
-    return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3g}"
 
 
 # --------------------------------------------------------------------------------------------
