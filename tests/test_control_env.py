@@ -46,11 +46,13 @@ def test_knobs_reach_the_optimizer(toy_sequence):
     assert env.opt.survival_rate == pytest.approx(0.05)
     cma = ControlEnv(toy_sequence, optimizer="cmaes", budget=60)
     cma.reset(seed=0)
-    s0 = cma.opt.sigma
-    cma._apply(np.array([1.0]))  # what step() does before each generation: sigma doubles
-    assert cma.opt.sigma == pytest.approx(2 * s0)
+    # the declared knob: sigma in [1e-4, 2] search radii on a log scale
+    cma._apply(np.array([1.0]))  # what step() does before each generation
+    assert cma.opt.sigma == pytest.approx(2.0)
     cma._apply(np.array([-1.0]))
-    assert cma.opt.sigma == pytest.approx(s0)
+    assert cma.opt.sigma == pytest.approx(1e-4)
+    cma._apply(np.array([0.0]))  # the geometric middle
+    assert cma.opt.sigma == pytest.approx(np.sqrt(2.0 * 1e-4))
     de = ControlEnv(toy_sequence, optimizer="de", budget=60)
     de.reset(seed=0)
     de.step(np.array([-1.0, 1.0]))
@@ -63,7 +65,7 @@ def test_share_knob_changes_hierarchy_budgets(toy_sequence):
     even = env.opt.step_budgets
     env.step(np.array([0.0, 1.0]))  # the first step gets everything it can
     assert env.opt.step_budgets != even
-    assert sum(env.opt.step_budgets) == 120
+    assert sum(env.opt.step_budgets) == env.solver.optimizer_budget == 119  # fair: 1 for the start
 
 
 def test_shaped_reward_and_sequence_episode(toy_sequence):

@@ -50,6 +50,7 @@ COLUMNS: tuple[str, ...] = (
     "best_fitness",
     "rng_seed",
     "sequence_ref",
+    "protocol",
 )
 GRID_JSON = "grid.json"
 RUNS = "runs"
@@ -232,7 +233,10 @@ def scan_results(out: str | os.PathLike[str]) -> StoredResults:
     df = df.drop(columns="_file")
     if df.empty:
         return StoredResults(_empty_table(), tuple(problems))
-    keys = ["algorithm", "options", "layout", "budget", "sequence", "seed", "frame"]
+    if "protocol" not in df.columns:  # results from before protocols were data
+        df["protocol"] = "paper"
+    df["protocol"] = df["protocol"].fillna("paper")
+    keys = ["protocol", "algorithm", "options", "layout", "budget", "sequence", "seed", "frame"]
     df = df.sort_values(keys, kind="stable").reset_index(drop=True)
     return StoredResults(df, tuple(problems))
 

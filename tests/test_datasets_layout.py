@@ -1,0 +1,49 @@
+"""The datasets package's earlier flat module paths still import, as the moved modules."""
+
+import importlib
+
+import pytest
+
+MOVED = {
+    "mocap_gym.datasets.format": "mocap_gym.datasets.formats.disk",
+    "mocap_gym.datasets.humaneva": "mocap_gym.datasets.formats.humaneva",
+    "mocap_gym.datasets.c3d": "mocap_gym.datasets.formats.c3d",
+    "mocap_gym.datasets.video": "mocap_gym.datasets.formats.video",
+    "mocap_gym.datasets.background": "mocap_gym.datasets.synthetic.background",
+    "mocap_gym.datasets.recording": "mocap_gym.datasets.synthetic.recording",
+    "mocap_gym.datasets.scene": "mocap_gym.datasets.synthetic.scene",
+}
+
+
+@pytest.mark.parametrize(("old", "new"), sorted(MOVED.items()))
+def test_old_path_is_the_moved_module(old, new):
+    # the same module object: private names and monkeypatching reach the one implementation
+    assert importlib.import_module(old) is importlib.import_module(new)
+
+
+def test_one_sequence_resolver():
+    from mocap_gym.bench import grid
+    from mocap_gym.datasets import resolver
+
+    assert grid.register_sequence is resolver.register_sequence
+    assert grid.load_sequence is resolver.load_source
+    assert grid.registered_sequences is resolver.registered_sequences
+    assert grid.unregister_sequence is resolver.unregister_sequence
+
+
+def test_the_scene_renderer_lives_with_the_gl_code():
+    import subprocess
+    import sys
+
+    from mocap_gym.datasets.synthetic import scene
+    from mocap_gym.rendering import scene_gl
+
+    assert scene.SceneRenderer is scene_gl.SceneRenderer
+    assert scene.Background is scene_gl.Background
+    # the rendering floor does not reach up into datasets
+    code = (
+        "import sys, mocap_gym.rendering.scene_gl; "
+        "print(any(m.startswith('mocap_gym.datasets') for m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
