@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from mocap_gym.bench.grid import FORMAT_VERSION
+from mocap_gym.bench.results_folder import write_run
 from mocap_gym.bench.schema import REQUIRED_COLUMNS
 
 #: Default per-algorithm mean error (mm) of :func:`synthetic_results`: the paper's ordering
@@ -129,4 +132,20 @@ def synthetic_results(
     out = pd.DataFrame(data, columns=cols)
     if failed_rows:
         out = pd.concat([pd.DataFrame(failed_rows, columns=cols), out], ignore_index=True)
+    return out
+
+
+def results_folder(tmp_path: Path, df: pd.DataFrame) -> Path:
+    """A results folder holding ``df``'s runs, one file each, as `bench run` writes them."""
+    out = tmp_path / "res"
+    (out / "runs").mkdir(parents=True)
+    meta = {
+        "format": "mocap_gym.bench results",
+        "version": FORMAT_VERSION,
+        "context": {},
+        "grid": {"name": "synthetic"},
+    }
+    (out / "grid.json").write_text(json.dumps(meta), encoding="utf-8")
+    for rid, part in df.groupby("run_id"):
+        write_run(out, str(rid), part.reset_index(drop=True))
     return out

@@ -146,3 +146,19 @@ def test_report_draws_the_anytime_figures(tmp_path: Path) -> None:
         assert (tmp_path / "rep" / "figures" / name).stat().st_size > 10_000
     plain = write_report(df, tmp_path / "plain").read_text(encoding="utf-8")
     assert "Anytime" not in plain
+
+
+def test_cli_report_picks_up_the_anytime_folder(tmp_path: Path, capsys) -> None:
+    from mocap_gym.bench.__main__ import main as bench_main
+    from tests.bench_synthetic import results_folder as _folder
+
+    df = synthetic_results(algorithms={"x": 1.0, "y": 2.0}, layouts=("28",), budgets=(500,),
+                           sequences=("S1_walking",), seeds=(0, 1), n_frames=3, n_failed=0)  # fmt: skip
+    out = _folder(tmp_path, df)
+    write_ioh(_runs(np.random.default_rng(3)), out / "anytime")
+    assert bench_main(["report", str(out), "--no-references"]) == 0
+    md = (out / "report" / "report.md").read_text(encoding="utf-8")
+    assert "(figures/anytime_ecdf.png)" in md
+    (out / "anytime" / "fast_b40_paper" / "IOHprofiler_f1_S1_walking.json").write_text("{")
+    assert bench_main(["report", str(out), "--no-references"]) == 0
+    assert "warning: anytime figures left out:" in capsys.readouterr().err

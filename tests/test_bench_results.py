@@ -17,6 +17,7 @@ from mocap_gym.bench import runner as rn
 from mocap_gym.bench import stats as st
 from mocap_gym.bench.__main__ import main as bench_main
 from mocap_gym.bench.grid import FORMAT_VERSION
+from tests.bench_synthetic import results_folder as _folder
 from tests.bench_synthetic import synthetic_results
 
 
@@ -134,22 +135,6 @@ def test_a_protocol_column_is_text_and_missing_values_are_the_paper_protocol() -
 # ---------------------------------------------------------------------------------------------
 # Results folders
 # ---------------------------------------------------------------------------------------------
-def _folder(tmp_path: Path, df: pd.DataFrame) -> Path:
-    """A results folder holding ``df``'s runs, one file each, as `bench run` writes them."""
-    out = tmp_path / "res"
-    (out / "runs").mkdir(parents=True)
-    meta = {
-        "format": "mocap_gym.bench results",
-        "version": FORMAT_VERSION,
-        "context": {},
-        "grid": {"name": "synthetic"},
-    }
-    (out / "grid.json").write_text(json.dumps(meta), encoding="utf-8")
-    for rid, part in df.groupby("run_id"):
-        rn.write_run(out, str(rid), part.reset_index(drop=True))
-    return out
-
-
 @pytest.fixture
 def small() -> pd.DataFrame:
     return synthetic_results(
