@@ -28,8 +28,19 @@ FLOORS = {
 
 
 def _imports(path: Path) -> set[str]:
+    """Modules imported anywhere in ``path``, except inside a module ``__getattr__`` (the lazy
+    aliases that keep an old import path working after a move)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    shims = {
+        id(n)
+        for f in tree.body
+        if isinstance(f, ast.FunctionDef) and f.name == "__getattr__"
+        for n in ast.walk(f)
+    }
     out = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    for node in ast.walk(tree):
+        if id(node) in shims:
+            continue
         if isinstance(node, ast.Import):
             out |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:

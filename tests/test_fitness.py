@@ -10,8 +10,9 @@ from hypothesis.extra.numpy import arrays
 
 from mocap_gym.body.mesh import load_body
 from mocap_gym.cameras import default_rig
-from mocap_gym.fitness.silhouette import FITNESS, Foreground, fitness_from_counts, naive_fitness
+from mocap_gym.fitness.silhouette import FITNESS, fitness_from_counts, naive_fitness
 from mocap_gym.rendering.fast import FastRenderer
+from mocap_gym.rendering.foreground import Foreground
 
 
 def counts_fitness(model: np.ndarray, fg: np.ndarray) -> np.ndarray:

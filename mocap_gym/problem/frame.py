@@ -22,27 +22,23 @@ import numpy as np
 from mocap_gym.body.layouts import DofLayout, get_layout
 from mocap_gym.body.mesh import SUBJECTS, BodyModel, load_body
 from mocap_gym.datasets.sequence import Sequence
-from mocap_gym.fitness.silhouette import Foreground, fitness_from_counts
+from mocap_gym.fitness import FITNESS, fitness_from_counts
+from mocap_gym.rendering.foreground import Foreground
 
 __all__ = ["BudgetExhausted", "FrameProblem", "SequenceProblem", "resolve_model_body"]
 
 
-FITNESS_KINDS = ("silhouette", "xor")
+FITNESS_KINDS = tuple(FITNESS)
 
 
 def score_counts(counts: np.ndarray, fg: Foreground, kind: str = "silhouette") -> np.ndarray:
-    """Fitness (N,) from a renderer's counts (N, V, 2) (``|M|``, ``|M ∧ F|``), mean over cameras.
-
-    ``"silhouette"``: eq. 4–5. ``"xor"``: the differing pixels ``|M| + |F| − 2|M ∧ F|`` over the
-    image area (the authors' code).
-    """
-    if kind == "silhouette":
-        per_cam = fitness_from_counts(counts[..., 0], counts[..., 1], fg.area)
-    elif kind == "xor":
-        _, h, w = fg.shape
-        per_cam = (counts[..., 0] + fg.area[None] - 2 * counts[..., 1]) / float(h * w)
-    else:
-        raise ValueError(f"fitness must be one of {list(FITNESS_KINDS)}, got {kind!r}")
+    """Fitness (N,) of a renderer's counts (N, V, 2) (``|M|``, ``|M ∧ F|``) against ``fg``:
+    :func:`~mocap_gym.fitness.fitness_from_counts` of kind ``kind`` (eq. 4, or ``"xor"``),
+    averaged over the cameras (eq. 5)."""
+    _, h, w = fg.shape
+    per_cam = fitness_from_counts(
+        counts[..., 0], counts[..., 1], fg.area, kind=kind, image_area=float(h * w)
+    )
     return per_cam.mean(axis=1)
 
 
