@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--layout", default="39")
     args = ap.parse_args(argv)
 
-    print(f"| protocol | algorithm | mean mm | min mm | max mm | fits worse than the start |")
+    print("| protocol | algorithm | mean mm | min mm | max mm | fits worse than the start |")
     print("|---|---|---|---|---|---|")
     for proto in args.protocols:
         problems = {
@@ -44,9 +44,11 @@ def main(argv: list[str] | None = None) -> None:
         }
         for alg in args.algorithms:
             errors, worse = [], 0
-            for name, sp in problems.items():
+            for sp in problems.values():
                 for seed in range(args.seeds):
-                    r = track(sp, alg, protocol=proto, budget=args.budget, seed=seed, frames=range(1))
+                    r = track(
+                        sp, alg, protocol=proto, budget=args.budget, seed=seed, frames=range(1)
+                    )
                     errors.append(r.error_mm[0])
                     start = sp.problem(0, sp.sequence.initial_pose, 1).start_fitness
                     worse += int(r.fitness[0] > start)

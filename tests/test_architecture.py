@@ -100,8 +100,10 @@ def test_no_circles_between_modules_of_the_zoo():
         tree = ast.parse(f.read_text(encoding="utf-8"))
         names = set()
         for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith(
-                "optimizers."
+            if (
+                isinstance(node, ast.ImportFrom)
+                and node.module
+                and node.module.startswith("optimizers.")
             ):
                 names.add(node.module.split(".")[1])
         mods[f.stem] = names - {f.stem}
