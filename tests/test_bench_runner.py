@@ -391,3 +391,32 @@ def test_an_optimizer_crashing_inside_nevergrad_is_a_failed_run(tmp_path: Path) 
     # from the budget), frame 1 crashed mid-frame
     assert _TELLS[0] == 46
     assert "nevergrad blew up mid-run" in (tmp_path / "bench.log").read_text(encoding="utf-8")
+
+
+def test_anytime_logs_of_a_grid(tmp_path: Path) -> None:
+    """``anytime = true``: every evaluation of every frame reaches IOHprofiler logs."""
+    from mocap_gym.bench.anytime import read_ioh
+    from mocap_gym.tracking.tracker import track
+
+    register_sequence("tiny", tiny_sequence)
+    grid = tiny_grid(algorithms=["cmaes"], seeds=1, anytime=True)
+    summary = rn.run_grid(grid, tmp_path, executor="serial", progress=False)
+    assert summary.completed == 1
+    logs = read_ioh(tmp_path / "anytime")
+    assert set(logs["instance"]) == {0, 1}  # one IOH instance per frame
+    for _, run in logs.groupby(["instance", "run"]):
+        f = run["best_fitness"].to_numpy()
+        assert np.all(np.diff(f) <= 0)  # best-so-far never gets worse
+        assert run["evaluations"].max() == 30
+    # the last best-so-far of each frame is the frame's best fitness in the results
+    res = rn.load_results(tmp_path)
+    last = logs.sort_values("evaluations").groupby("instance")["best_fitness"].last()
+    np.testing.assert_allclose(last.to_numpy(), res.sort_values("frame")["best_fitness"])
+    # the traces are those track(record=True) gives for the same run
+    spec = grid.runs()[0]
+    again = track(
+        tiny_sequence(), "cmaes", protocol="fair", budget=30, seed=spec.rng_seed,
+        frames=slice(0, 2), record=True,
+    )  # fmt: skip
+    assert [len(f) for f, _ in again.traces] == [30, 30]
+    assert again.traces[0][0].min() == pytest.approx(last.iloc[0])

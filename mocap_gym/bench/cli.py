@@ -132,6 +132,12 @@ def register_run(subparsers: Any) -> argparse.ArgumentParser:
         help="run under this tracking protocol (a name of `list protocols` or a TOML file) instead "
         "of the grid's; repeat it for several",
     )
+    p.add_argument(
+        "--anytime",
+        action="store_true",
+        help="keep every evaluation's best-so-far fitness and error: IOHprofiler logs in "
+        "OUT/anytime (for IOHanalyzer) and the report's fixed-budget / ECDF figures",
+    )
     p.add_argument("--executor", choices=EXECUTORS, default="process", help="where runs execute")
     p.add_argument(
         "--workers",
@@ -178,7 +184,9 @@ def _load_grid(args: argparse.Namespace):
         raise ValueError(
             "say which grid to run: --preset NAME, --config FILE, or --resume --out DIR"
         )
-    return grid.replace(protocols=protocols) if protocols else grid
+    if protocols:
+        grid = grid.replace(protocols=protocols)
+    return grid.replace(anytime=True) if getattr(args, "anytime", False) else grid
 
 
 def cmd_run(args: argparse.Namespace) -> int:

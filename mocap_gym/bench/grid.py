@@ -86,6 +86,7 @@ FORMAT_VERSION = 2  # 2: the protocol is part of every run's identity
 HIER_PREFIX = "h-"
 _GRID_KEYS = {
     "protocols",
+    "anytime",
     "name",
     "description",
     "algorithms",
@@ -199,6 +200,7 @@ class RunSpec:
     model_subject: str
     protocol: str = "paper"  # the protocol's name (written in the results)
     protocol_json: str = ""  # its content, canonical JSON (what the worker runs)
+    trace_dir: str | None = None  # anytime logs: the worker writes the run's trace here
 
     def protocol_object(self):
         """The :class:`~mocap_gym.problem.Protocol` this run is measured under."""
@@ -277,6 +279,7 @@ class Grid:
     frames           int | (int, int) | None  None            first N frames / [start, stop) / all
     model_subject    str                      "sequence"      see :class:`~mocap_gym.problem.SequenceProblem`
     protocols        list[str | table]        ["fair"]        tracking protocols: names, TOML paths or tables
+    anytime          bool                     false           keep every evaluation: anytime logs in OUT/anytime
     name             str                      "custom"        a label (not part of run identity)
     description      str                      ""              free text
     ===============  =======================  ==============  ==========================================
@@ -293,6 +296,7 @@ class Grid:
     frames: int | tuple[int, int | None] | None = None
     model_subject: str = "sequence"
     protocols: list[Any] = field(default_factory=lambda: [DEFAULT_PROTOCOL])
+    anytime: bool = False
     name: str = "custom"
     description: str = ""
 
@@ -412,6 +416,8 @@ class Grid:
             "model_subject": self.model_subject,
             "protocols": [p.to_dict() for p in self.protocols],
         }
+        if self.anytime:
+            out["anytime"] = True
         if self.resolution is not None:
             out["resolution"] = list(self.resolution)
         if self.frames is not None:

@@ -205,7 +205,10 @@ def execute_run(spec: RunSpec, progress: bool = False) -> pd.DataFrame:
             seed=spec.rng_seed,
             frames=None if spec.frames is None else slice(*spec.frames),
             progress=progress,
+            record=spec.trace_dir is not None,
         )
+        if spec.trace_dir is not None:
+            _write_trace(Path(spec.trace_dir), spec, res)
     except Exception:
         return failed_table(spec, traceback.format_exc(), time.perf_counter() - t0)
     n = len(res.frames)
@@ -310,6 +313,8 @@ def run_grid(
     grid.validate()
     check_results_dir(out, grid, resume=resume)
     runs = grid.runs()
+    if grid.anytime:
+        runs = [dataclasses.replace(r, trace_dir=str(out / TRACES)) for r in runs]
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):  # cannot happen with a valid grid; cheap to check
         raise GridError(["two runs of the grid share a run id"], f"grid {grid.name!r}")
@@ -351,6 +356,8 @@ def run_grid(
             len(todo),
         )
         if not todo:
+            if grid.anytime:
+                write_anytime(out, grid)
             summary = RunSummary(out, len(runs), skipped, 0, 0, 0.0, "none")
             log.info(summary.message(), extra=_PER_RUN)
             return summary
@@ -401,11 +408,60 @@ def run_grid(
                 bar.close()
             if not isinstance(executor, Executor):
                 ex.close()
+        if grid.anytime:
+            write_anytime(out, grid)
         summary = RunSummary(
             out, len(runs), skipped, completed, failed, time.perf_counter() - t_start, ex.describe()
         )
         log.info(summary.message(), extra=_PER_RUN)  # the console gets it from the caller
         return summary
+
+
+#: Sub-folder of a results folder where workers leave each run's evaluations (anytime logs).
+TRACES = "traces"
+
+
+def _write_trace(folder: Path, spec: RunSpec, res) -> None:
+    """Every evaluation of the run's frames, ``folder/<run_id>.npz`` (written atomically)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    frames = np.asarray(res.frames, dtype=np.int64)
+    counts = np.array([len(f) for f, _ in res.traces], dtype=np.int64)
+    fit = np.concatenate([f for f, _ in res.traces]) if len(counts) else np.zeros(0)
+    err = np.concatenate([e for _, e in res.traces]) if len(counts) else np.zeros(0)
+    tmp = folder / f".{spec.run_id}.{os.getpid()}.npz"
+    np.savez_compressed(tmp, frames=frames, counts=counts, fitness=fit, error_mm=err)
+    os.replace(tmp, folder / f"{spec.run_id}.npz")
+
+
+def write_anytime(out: str | os.PathLike[str], grid: Grid) -> Path | None:
+    """Gather the traces the runs of ``grid`` left in ``out/traces`` into IOHprofiler logs in
+    ``out/anytime`` (:func:`mocap_gym.bench.anytime.write_ioh`); None if there are none."""
+    from mocap_gym.bench.anytime import AnytimeRun, FrameTrace, write_ioh
+
+    out = Path(out)
+    runs = []
+    for spec in grid.runs():
+        path = out / TRACES / f"{spec.run_id}.npz"
+        if not path.is_file():
+            continue  # failed, or not run with anytime logs
+        with np.load(path) as z:
+            bounds = np.concatenate([[0], np.cumsum(z["counts"])])
+            traces = tuple(
+                FrameTrace(int(t), z["fitness"][a:b], z["error_mm"][a:b])
+                for t, a, b in zip(z["frames"], bounds[:-1], bounds[1:], strict=True)
+                if b > a
+            )
+        if traces:
+            runs.append(
+                AnytimeRun(
+                    algorithm=spec.algorithm, layout=spec.layout, budget=spec.budget,
+                    sequence=spec.sequence, seed=spec.seed, traces=traces,
+                    protocol=spec.protocol, options=spec.options,
+                )
+            )  # fmt: skip
+    if not runs:
+        return None
+    return write_ioh(runs, out / "anytime")
 
 
 def grid_from_dir(out: str | os.PathLike[str]) -> Grid:
