@@ -10,8 +10,9 @@ from hypothesis.extra.numpy import arrays
 
 from mocap_gym.body.mesh import load_body
 from mocap_gym.cameras import default_rig
-from mocap_gym.fitness.silhouette import FITNESS, Foreground, fitness_from_counts, naive_fitness
+from mocap_gym.fitness.silhouette import FITNESS, fitness_from_counts, naive_fitness
 from mocap_gym.rendering.fast import FastRenderer
+from mocap_gym.rendering.foreground import Foreground
 
 
 def counts_fitness(model: np.ndarray, fg: np.ndarray) -> np.ndarray:
@@ -212,8 +213,8 @@ def test_fitness_kind_errors():
         naive_fitness(np.zeros((1, 1, 2, 2)), np.zeros((1, 2, 2)), kind="iou")
 
 
-def test_foreground_old_import_paths_are_the_same_class():
-    import mocap_gym.fitness as fitness_pkg
-    from mocap_gym.rendering.foreground import Foreground as new
+def test_foreground_is_exported_by_rendering():
+    import mocap_gym.rendering as rendering
 
-    assert fitness_pkg.Foreground is new and Foreground is new
+    assert rendering.Foreground is Foreground
+    assert not hasattr(__import__("mocap_gym.fitness").fitness, "Foreground")

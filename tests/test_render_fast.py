@@ -7,10 +7,11 @@ import pytest
 
 from mocap_gym.body.mesh import load_body
 from mocap_gym.cameras import Camera, CameraRig, default_rig
-from mocap_gym.fitness.silhouette import Foreground, fitness_from_counts
+from mocap_gym.fitness.silhouette import fitness_from_counts
 from mocap_gym.rendering import backends, make_renderer
 from mocap_gym.rendering._reference import Cv2HullRenderer, exact_part_masks
 from mocap_gym.rendering.fast import FastRenderer
+from mocap_gym.rendering.foreground import Foreground
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:

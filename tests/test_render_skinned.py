@@ -17,9 +17,9 @@ from mocap_gym.body.mesh import BodyModel, SubjectShape, load_body
 from mocap_gym.body.skeleton import JOINT_INDEX
 from mocap_gym.cameras import default_rig, look_at
 from mocap_gym.cameras.rig import CameraRig
-from mocap_gym.fitness.silhouette import Foreground
 from mocap_gym.rendering import make_renderer
 from mocap_gym.rendering.fast import mesh_edges
+from mocap_gym.rendering.foreground import Foreground
 
 
 def triangles_raster(rig, body, pose: np.ndarray, near: float = 10.0) -> np.ndarray:

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from mocap_gym.fitness.silhouette import Foreground
+from mocap_gym.rendering.foreground import Foreground
 
 
 def lru_get(

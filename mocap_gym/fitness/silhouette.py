@@ -36,17 +36,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FITNESS", "fitness_from_counts", "naive_fitness"]  # and Foreground, lazily
-
-
-def __getattr__(name: str) -> Any:
-    # Foreground lives beside the rasterisers that use it (mocap_gym.rendering.foreground);
-    # imported on first use so that this floor does not import the rendering floor.
-    if name == "Foreground":
-        from mocap_gym.rendering.foreground import Foreground
-
-        return Foreground
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__all__ = ["FITNESS", "fitness_from_counts", "naive_fitness"]
 
 
 def _silhouette(m: np.ndarray, o: np.ndarray, f: np.ndarray, image_area: Any) -> np.ndarray:

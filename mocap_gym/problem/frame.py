@@ -22,7 +22,8 @@ import numpy as np
 from mocap_gym.body.layouts import DofLayout, get_layout
 from mocap_gym.body.mesh import SUBJECTS, BodyModel, load_body
 from mocap_gym.datasets.sequence import Sequence
-from mocap_gym.fitness.silhouette import Foreground, fitness_from_counts
+from mocap_gym.fitness.silhouette import fitness_from_counts
+from mocap_gym.rendering.foreground import Foreground
 
 __all__ = ["BudgetExhausted", "FrameProblem", "SequenceProblem", "resolve_model_body"]
 

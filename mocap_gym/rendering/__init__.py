@@ -16,6 +16,7 @@ import importlib
 from typing import Any
 
 from mocap_gym.rendering.base import SilhouetteRenderer
+from mocap_gym.rendering.foreground import Foreground
 
 #: Backend name -> "module:Class", imported on first use.
 _BACKENDS: dict[str, str] = {
@@ -49,4 +50,11 @@ def make_renderer(
     return backend_class(backend)(rig, body, geometry, **kw)
 
 
-__all__ = ["DEFAULT_BACKEND", "SilhouetteRenderer", "backend_class", "backends", "make_renderer"]
+__all__ = [
+    "DEFAULT_BACKEND",
+    "Foreground",
+    "SilhouetteRenderer",
+    "backend_class",
+    "backends",
+    "make_renderer",
+]

@@ -4,7 +4,8 @@ The fitness (:mod:`mocap_gym.fitness`) needs ``|F|`` per camera and the overlap 
 every candidate's silhouette with it. A span rasteriser (the fast backend) sums the overlap of a
 span ``[s, e)`` of row ``y`` as ``row_prefix[v, y, e] - row_prefix[v, y, s]``, never touching
 the mask; :class:`Foreground` computes ``|F|`` at once and the per-row prefix sums on first use,
-once per frame. Also importable as ``mocap_gym.fitness.Foreground`` (the earlier place).
+once per frame. (It was ``mocap_gym.fitness.silhouette.Foreground``; the fitness floor cannot
+re-export it without importing the rendering floor above it.)
 """
 
 from __future__ import annotations
