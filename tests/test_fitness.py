@@ -213,8 +213,8 @@ def test_fitness_kind_errors():
         naive_fitness(np.zeros((1, 1, 2, 2)), np.zeros((1, 2, 2)), kind="iou")
 
 
-def test_foreground_old_import_paths_are_the_same_class():
-    import mocap_gym.fitness as fitness_pkg
-    from mocap_gym.rendering.foreground import Foreground as new
+def test_foreground_is_exported_by_rendering():
+    import mocap_gym.rendering as rendering
 
-    assert fitness_pkg.Foreground is new and Foreground is new
+    assert rendering.Foreground is Foreground
+    assert not hasattr(__import__("mocap_gym.fitness").fitness, "Foreground")
