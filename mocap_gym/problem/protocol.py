@@ -430,7 +430,7 @@ MMOCAP = Protocol(
 )
 
 #: The spread of ``fair`` (radius units), from the sweep in ``docs/protocols.md``.
-FAIR_SPREAD = 0.25
+FAIR_SPREAD = 0.1
 
 FAIR = Protocol(
     name="fair",
