@@ -9,7 +9,7 @@ on-disk format (:mod:`mocap_gym.datasets.formats.disk`), synthetic recordings
 Ground truth: ``markers`` (T, 15, 3) mm, the HumanEva virtual joints of
 :data:`mocap_gym.body.skeleton.MARKERS` (NaN where unknown), ``valid`` (T,) bool frames that
 count in the error (eq. 20), and, for synthetic data, the true ``poses`` (T, 51). ``initial_pose``
-(51,) is the start for frame 0 (SPEC §4).
+(51,) is the start for frame 0 (``docs/format.md``, ground_truth.npz).
 """
 
 from __future__ import annotations

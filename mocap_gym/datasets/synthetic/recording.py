@@ -28,7 +28,7 @@ sequence a tracker consumes, the way a real studio does:
 Ground truth per frame (``ground_truth.npz``): the 51-DOF pose, the 15 HumanEva virtual joints
 (mm) of the *recorded subject's* body (:meth:`~mocap_gym.body.mesh.BodyModel.markers`), valid
 flags (all frames valid), and the **initial pose**: the ground-truth pose of frame 0, the
-"given initial pose" the paper starts every tracker from (SPEC §4). Ground truth is pure numpy
+"given initial pose" the paper starts every tracker from (``docs/format.md``). Ground truth is pure numpy
 and therefore identical on every machine; images and masks depend on the GL rasteriser (Mesa
 llvmpipe, a GPU driver) in the last bits.
 
