@@ -16,14 +16,15 @@ level         masks
               are balanced, as a real lab's are: missed pixels where the subject matches the
               scene, and extra ones from shadow remnants at the feet and blurred boundaries
 ``bgsub-v1``  the first suites' background subtraction (``tau_cd`` = 5): few false pixels but
-              many holes (recall ~0.82 at 192x144), the masks of ``builtin-v1``
+              many holes (recall 0.83 on builtin-small), the masks of ``builtin-v1``
 ``harsh``     a poor capture: 1.4 times the sensor noise and twice the flicker, ``tau_cd`` = 4
               and a 5-pixel opening; the masks lose thin limbs and large parts of the body
 ============  ====================================================================================
 
-Measured mask quality against ``exact`` (IoU, precision, recall per image) is in
-``docs/format.md`` and per sequence in ``python -m mocap_gym.data info SUITE``
-(:func:`sequence_mask_quality`).
+Measured on ``builtin-small`` (mean over frames, all cameras pooled; ``docs/format.md`` has the
+worst frames): IoU / precision / recall 0.867 / 0.923 / 0.935 (``lab``), 0.805 / 0.961 / 0.832
+(``bgsub-v1``), 0.548 / 0.983 / 0.553 (``harsh``). Per sequence: ``python -m mocap_gym.data
+info SUITE`` (:func:`sequence_mask_quality`).
 """
 
 from __future__ import annotations
