@@ -215,7 +215,8 @@ def get_sequence(
 ) -> Sequence:
     """The suite sequence ``name`` (e.g. ``"builtin-small/S1_walking"``,
     ``"builtin-small@exact/S1_walking"``), lazily read from the cache; generated there first if
-    missing (see the module docstring).
+    missing (see the module docstring). Its ``name`` is ``name`` as given; ``meta.json`` holds
+    the versioned one (``builtin-v2-small/S1_walking``).
 
     ``motions_dir``: the folder of CMU clips for ``cmu-*`` suites (else ``$MOCAP_GYM_MOTIONS``).
     ``renderer``: a :class:`~mocap_gym.rendering.scene_gl.SceneRenderer` for the default
@@ -223,7 +224,12 @@ def get_sequence(
     (:func:`generate_suite` does). Raises ValueError for an unknown suite, variant, noise level
     or sequence (listing the valid ones) and FileNotFoundError for a missing motion file.
     """
-    from mocap_gym.datasets.formats.disk import load_sequence
+    from mocap_gym.datasets.formats.disk import load_sequence as _load
+
+    def load_sequence(path: Path) -> Sequence:
+        seq = _load(path)
+        seq.name = name  # as asked: the cache entry is shared with the versioned name
+        return seq
 
     final, poses, desc = _cached_path(name, cache_dir, motions_dir)
     if (final / "meta.json").is_file():
