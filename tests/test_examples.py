@@ -62,6 +62,8 @@ def test_learn_step_size(tmp_path):
             "1",
             "--json",
             str(tmp_path / "r.json"),
+            "--suite",  # the 10-frame first suite: nine sequences generate in seconds
+            "builtin-v1-small",
         ]
     )
     assert (tmp_path / "r.json").exists()
