@@ -21,8 +21,9 @@ the options, e.g. ``make("ng:ParametrizedCMA", ..., popsize=12)``).
   ``ng.p.Array`` (nevergrad's own bounding: its default, "bouncing"), the zoo then clips /
   reflects as a last line of defence; ``"none"`` gives an unbounded Array (the box then only sets
   the mutation scale).
-* Failures: an exception raised inside nevergrad (while building, asking or telling) becomes a
-  :class:`NevergradError` naming the optimizer and carrying nevergrad's message; the zoo's bench
+* Failures: an exception raised inside nevergrad while building is a ValueError (bad options);
+  while asking or telling it becomes a :class:`NevergradError` naming the optimizer and carrying
+  nevergrad's message; the zoo's bench
   records it as a failed run. Known case: ``ng:NGOpt`` at D = 10, budget 500 (nevergrad 1.0.12,
   numpy 2.4) picks a metamodel whose ``float(model.predict(...))`` gets a 1-element 1-D array,
   which numpy 2.4 refuses to convert; it cannot be avoided without patching nevergrad.
@@ -73,14 +74,16 @@ class NevergradError(RuntimeError):
 
 @contextlib.contextmanager
 def _nevergrad_call(name: str, what: str) -> Iterator[None]:
-    """Run a call into nevergrad; any exception becomes a :class:`NevergradError`."""
+    """Run a call into nevergrad; any exception becomes a :class:`NevergradError` (during
+    ``construction``: a ValueError, the options being the likely cause)."""
     try:
         with _global_numpy_state_kept():
             yield
     except (ValueError, NevergradError):
         raise
     except Exception as err:
-        raise NevergradError(
+        kind = ValueError if what == "construction" else NevergradError
+        raise kind(
             f"ng:{name} failed inside nevergrad during {what}: {type(err).__name__}: {err}"
         ) from err
 

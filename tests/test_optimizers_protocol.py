@@ -245,3 +245,34 @@ def test_psapf_is_apf_with_partitions():
     a = optimizers.make("apf", dim=4, budget=60, rng=3)
     p = optimizers.make("psapf", dim=4, budget=60, rng=3)
     np.testing.assert_array_equal(run(a), run(p))  # one partition: the same filter
+
+
+@pytest.mark.filterwarnings("ignore:Underlying optimizer has already converged")
+def test_sequential_nevergrad_optimizers_run_with_batch_one():
+    opt = optimizers.make("ng:NelderMead", dim=3, budget=20, rng=0)
+    assert opt.sequential and opt.batch_size == 1
+    x = opt.ask()
+    assert x.shape == (1, 3) and opt.askable == 0
+    with pytest.raises(ValueError, match="1 pending rows are told"):
+        opt.ask(1)
+    opt.tell(x, sphere(x))
+    run(opt)
+    assert opt.evaluations == 20
+    h = optimizers.make("ng:NelderMead", dim=4, budget=30, rng=0, hierarchy=[[0, 1], [2, 3]])
+    run(h)
+    assert h.evaluations == 30
+
+
+def test_a_failure_inside_nevergrad_is_a_named_error():
+    from optimizers.nevergrad_adapter import NevergradError
+
+    opt = optimizers.make("ng:TwoPointsDE", dim=3, budget=20, rng=0)
+
+    def broken_ask():
+        raise TypeError("only 0-dimensional arrays can be converted to Python scalars")
+
+    opt.ng_optimizer.ask = broken_ask
+    with pytest.raises(NevergradError, match=r"ng:TwoPointsDE failed inside nevergrad.*0-dim"):
+        opt.ask()
+    with pytest.raises(ValueError, match="ng:ParametrizedCMA failed inside nevergrad"):
+        optimizers.make("ng:ParametrizedCMA", dim=3, budget=20, popsize="many")
