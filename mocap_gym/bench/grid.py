@@ -1,4 +1,4 @@
-"""Experiments as data: a :class:`Grid` of tracking runs (SPEC §7, issue 5 item 1).
+"""Experiments as data: a :class:`Grid` of tracking runs (the paper's experiment, §5).
 
 A grid is the product algorithm × DOF layout × budget × sequence × seed, plus a *context*
 shared by every run (grid seed, rendering backend, working resolution, frames, model subject).
@@ -25,7 +25,7 @@ asks for the hierarchical variant, i.e. ``track(..., hierarchy="paper")`` with t
 named after the prefix (the paper's H-CMAES, H-DE, H-PSO).
 
 Presets ship as TOML files in ``mocap_gym/bench/presets/`` (:func:`preset_names`,
-:meth:`Grid.preset`): ``paper`` (the full SPEC §7 grid), ``quick`` (a slice that finishes in
+:meth:`Grid.preset`): ``paper`` (the paper's full grid), ``quick`` (a slice that finishes in
 minutes) and ``smoke`` (for tests).
 
 **Validation** (:meth:`Grid.validate`) happens before any run and reports every problem at

@@ -1,4 +1,4 @@
-"""Markdown + PNG + CSV report of a benchmark results frame (issue 5 item 4).
+"""Markdown + PNG + CSV report of a benchmark results frame.
 
 :func:`write_report` is what ``python -m mocap_gym.bench report DIR`` calls on the results it
 loads. It is a pure function of the DataFrame (schema in :mod:`mocap_gym.bench.schema`) and

@@ -35,7 +35,7 @@ or seeds to a grid and running it into the same folder runs only the new runs.
 loaded (per process and thread, a small LRU), so a worker does not re-read a sequence for each
 run.
 
-Measured cost (fast renderer, built-in suite): see the closing note of issue 5.
+Measured cost (fast renderer, built-in suite): see docs/bench.md.
 """
 
 from __future__ import annotations

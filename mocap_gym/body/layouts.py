@@ -19,7 +19,7 @@ Knees       rx ry rz                   rx                         rx
 Ankles      rx ry rz                   rx ry                      —
 =========== ========================== ========================== ==========================
 
-Search radius (SPEC §4): 0.5 rad for every rotation (the paper's); 100 mm for each translation
+Search radius (paper §3.3): 0.5 rad for every rotation (the paper's); 100 mm for each translation
 (the paper does not give one: at 60 Hz a walking subject moves about 25 mm a frame and a fast
 boxing step under 60 mm, so 100 mm covers the motion with margin). Both are arguments.
 """
@@ -34,7 +34,7 @@ from mocap_gym.body.skeleton import JOINT_INDEX, JOINTS, N_JOINTS
 
 AXES = ("tx", "ty", "tz", "rx", "ry", "rz")
 N_FULL = 3 + 3 * N_JOINTS
-ROTATION_RADIUS = 0.5  # rad, paper §3.3 / SPEC §4
+ROTATION_RADIUS = 0.5  # rad, paper §3.3
 TRANSLATION_RADIUS = 100.0  # mm, our choice (see module docstring)
 
 _ALL = "rx ry rz"
@@ -75,7 +75,7 @@ LAYOUT_TABLE: dict[str, dict[str, str]] = {
 }
 LAYOUT_ALIASES = {"full": "51", "dof51": "51", "dof39": "39", "dof28": "28"}
 
-#: The paper's 6-step hierarchy (SPEC §4): step name → joints whose DOF the step optimises.
+#: The paper's 6-step hierarchy (§3.3): step name → joints whose DOF the step optimises.
 PAPER_HIERARCHY: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("root", ("Root",)),
     ("torso_head", ("BottomSpine", "UpperSpine", "Neck")),

@@ -82,7 +82,7 @@ PARENTS: np.ndarray = np.array(
 )
 PARENTS.setflags(write=False)
 
-#: The 15 HumanEva-I virtual joints (SPEC §5), in this order everywhere.
+#: The 15 HumanEva-I virtual joints (the evaluation of eq. 20), in this order everywhere.
 MARKERS: tuple[str, ...] = (
     "pelvis",
     "thorax",

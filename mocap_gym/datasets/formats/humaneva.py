@@ -21,7 +21,7 @@ ends where any camera's video ends. Frames whose mocap falls outside the recordi
 invalid joint get ``valid = False`` and NaN markers.
 
 **Frame 6.** The first frames of every HumanEva video are duplicates (a codec artefact), so the
-sequence starts at 0-based video frame ``start_frame = 6`` (SPEC §5); invalid mocap frames stay in
+sequence starts at 0-based video frame ``start_frame = 6`` (HumanEva-I's evaluation protocol); invalid mocap frames stay in
 the sequence (the tracker still has to pass them) but do not count in the error.
 
 **Virtual joints.** HumanEva's official code derives its 15 virtual joints from the raw markers
