@@ -228,3 +228,12 @@ def test_grid_runs_carry_the_protocol_and_differ_by_it():
     assert Grid.from_dict(g.to_dict()).runs() == runs
     with pytest.raises(ValueError, match="unknown protocol"):
         Grid(algorithms=["cmaes"], protocols=["nope"])
+
+
+def test_the_protocol_picks_the_geometry(toy_sequence):
+    skinned = get_protocol("fair").replace(name="fair-skinned", geometry="skinned")
+    sp = sequence_problem(toy_sequence, skinned)
+    assert sp.renderer.geometry == "skinned" and sp.geometry == "skinned"
+    assert sequence_problem(toy_sequence, "fair").renderer.geometry == "parts"
+    with pytest.raises(ValueError, match="valid geometries"):
+        sequence_problem(toy_sequence, get_protocol("fair").replace(geometry="voxels"))
