@@ -121,3 +121,21 @@ def test_make_vec(toy_sequence, env_id, mode):
         assert r.shape == (2,)
     finally:
         venv.close()
+
+
+def test_under_aided_the_sigma_knob_acts_on_the_carried_sigma(toy_sequence):
+    """``carry``: the next frame's CMA-ES starts from the step size the agent left it with."""
+    env = ControlEnv(
+        toy_sequence, optimizer="cmaes", budget=40, episode="sequence", protocol="aided"
+    )
+    env.reset(seed=0)
+    frame = env.problem.frame
+    while env.problem.frame == frame:
+        env.step(np.array([-1.0]))  # sigma -> 1e-4 radius before every generation
+    assert env.problem.frame == frame + 1
+    # the new frame's optimizer was warm-started: its sigma is the one the agent set (up to
+    # pycma's own step-size update after the last generation), far below a cold start's
+    assert env.opt.sigma < 1e-2
+    cold = ControlEnv(toy_sequence, optimizer="cmaes", budget=40, episode="sequence")
+    cold.reset(seed=0)
+    assert cold.opt.sigma == pytest.approx(0.1)  # fair: sigma0 = the spread
