@@ -8,12 +8,15 @@ from __future__ import annotations
 
 import numbers
 import operator
+import reprlib
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-__all__ = ["as_choice", "as_int", "as_real", "as_spread"]
+__all__ = ["RngLike", "as_choice", "as_generator", "as_int", "as_real", "as_spread", "real_array"]
+
+RngLike = np.random.Generator | int | None
 
 
 def as_int(name: str, value: Any, *, low: int | None = None, high: int | None = None) -> int:
@@ -86,3 +89,42 @@ def as_choice(name: str, value: Any, choices: Sequence[str]) -> str:
     if not isinstance(value, str) or value not in choices:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")
     return value
+
+
+def real_array(name: str, value: Any) -> np.ndarray:
+    """``value`` as a float64 array of real numbers (no strings, bools, complex or objects)."""
+    if isinstance(value, str | bytes):
+        raise ValueError(f"{name} must be real numbers, got {reprlib.repr(value)}")
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be an array of real numbers: {err}") from None
+    if a.dtype == object:
+        items = a.reshape(-1).tolist()
+        bad = [
+            v
+            for v in items
+            if isinstance(v, bool | np.bool_)
+            or not isinstance(v, int | float | np.integer | np.floating)
+        ]
+        if bad:
+            raise ValueError(
+                f"{name} must be real numbers, got {bad[0]!r} ({type(bad[0]).__name__})"
+            )
+        a = np.asarray(items, dtype=np.float64).reshape(a.shape)
+    if a.dtype.kind not in "iuf" or a.dtype == np.bool_:
+        raise ValueError(
+            f"{name} must be real numbers, got {reprlib.repr(value)} (dtype {a.dtype})"
+        )
+    return a.astype(np.float64)
+
+
+def as_generator(rng: RngLike) -> np.random.Generator:
+    """Return ``rng`` if it is a Generator, else ``numpy.random.default_rng(rng)`` (int or None)."""
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if rng is None or (isinstance(rng, int | np.integer) and not isinstance(rng, bool)):
+        return np.random.default_rng(rng)
+    raise ValueError(
+        f"rng must be a numpy.random.Generator, an int seed or None; got {type(rng).__name__}"
+    )
