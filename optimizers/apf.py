@@ -53,9 +53,9 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq
 
-from optimizers.base import GenerationalOptimizer
-from optimizers.blocks import as_blocks
 from optimizers.checks import as_choice, as_int, as_real, as_spread
+from optimizers.generational import GenerationalOptimizer
+from optimizers.initial import nominal_spread, population_spread
 from optimizers.warm import Knob, WarmState
 
 __all__ = ["APF", "find_beta", "survival_rate_of"]
@@ -170,31 +170,8 @@ class APF(GenerationalOptimizer):
         weighting: str = "power",
         **kwargs: Any,
     ) -> None:
-        self._build(
-            dim, None, layers, particles, survival_rate, noise_scale, min_spread, spread0, init,
-            weighting, kwargs,
-        )  # fmt: skip
-
-    def _build(
-        self,
-        dim: int | None,
-        partitions: Any,
-        layers: int,
-        particles: int | None,
-        survival_rate: float,
-        noise_scale: float,
-        min_spread: float,
-        spread0: Any,
-        init: str,
-        weighting: str,
-        kwargs: dict[str, Any],
-    ) -> None:
-        """The one construction of APF and PSAPF (PSAPF: APF with ``partitions``)."""
-        GenerationalOptimizer.__init__(self, dim, **kwargs)
-        if partitions is None:
-            self._blocks = [np.arange(self.dim)]
-        else:
-            self._blocks = as_blocks(partitions, self.dim, what="partitions")
+        super().__init__(dim, **kwargs)
+        self._blocks = self._partition_blocks()
         layers = as_int("layers", layers, low=1)
         stages = layers * len(self._blocks)
         if particles is None:
@@ -235,6 +212,10 @@ class APF(GenerationalOptimizer):
             self._particles, self._w = p, w / w.sum()
         self.survival_rate = survival_rate
 
+    def _partition_blocks(self) -> list[np.ndarray]:
+        """The blocks of DOF indices, one APF run each in turn (APF: one block with every DOF)."""
+        return [np.arange(self.dim)]
+
     @property
     def survival_rate(self) -> float:
         """Target survival rate ``δ`` in ``(0, 1]`` for the next layers' ``β``."""
@@ -271,19 +252,16 @@ class APF(GenerationalOptimizer):
         h = self.halfwidth
         idx = self._rng.choice(self._particles.shape[0], size=n, p=self._w)
         x = self._particles[idx].copy()
-        if self._stage_first[k] and self.init == "uniform":
-            x[:, block] = self._initial_cloud(n, x[:, block], self.spread0, "uniform", block)
-            return x
         if self._stage_first[k]:
-            noise = self._rng.standard_normal((n, block.size)) * (self.spread0[block] * h[block])
-        else:
-            # N(0, Σ) with Σ = Σ_j w_j d_j d_jᵀ, sampled as Σ_j z_j sqrt(w_j) d_j, z ~ N(0, 1)
-            p = self._particles[:, block]
-            mean = self._w @ p
-            dev = np.sqrt(self._w)[:, None] * (p - mean)
-            z = self._rng.standard_normal((n, p.shape[0]))
-            noise = np.sqrt(self.noise_scale) * (z @ dev)
-            noise += self._rng.standard_normal((n, block.size)) * (self.min_spread * h[block])
+            x[:, block] = self._initial_cloud(n, x[:, block], self.spread0, self.init, block)
+            return x
+        # N(0, Σ) with Σ = Σ_j w_j d_j d_jᵀ, sampled as Σ_j z_j sqrt(w_j) d_j, z ~ N(0, 1)
+        p = self._particles[:, block]
+        mean = self._w @ p
+        dev = np.sqrt(self._w)[:, None] * (p - mean)
+        z = self._rng.standard_normal((n, p.shape[0]))
+        noise = np.sqrt(self.noise_scale) * (z @ dev)
+        noise += self._rng.standard_normal((n, block.size)) * (self.min_spread * h[block])
         x[:, block] += noise
         return x
 
@@ -324,9 +302,8 @@ class APF(GenerationalOptimizer):
         """Mean per-dimension std of the particles (unweighted) in half-widths; before the first
         layer of a cold start, that of the first layer's distribution."""
         if self._particles.shape[0] > 1:
-            return float(np.mean(self._particles.std(axis=0) / self.halfwidth))
-        s = float(np.mean(self.spread0))
-        return s if self.init == "gaussian" else s / np.sqrt(3.0)
+            return population_spread(self._particles, self.halfwidth)
+        return nominal_spread(self.init, self.spread0)
 
     def warm_state(self) -> WarmState:
         """The last completed layer's particles ``(N, D)`` and normalised weights ``(N,)``."""

@@ -53,14 +53,14 @@ Knobs: ``F`` (``0.05 .. 1.5``) and ``CR`` (``0 .. 1``).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
-from optimizers.base import GenerationalOptimizer, initial_shape, nominal_spread, population_spread
 from optimizers.checks import as_int, as_real
+from optimizers.generational import GenerationalOptimizer
+from optimizers.initial import InitialDistribution, population_spread
 from optimizers.warm import Knob, WarmState
 
 __all__ = ["DE", "DERand1Bin"]
@@ -81,7 +81,7 @@ def _pick_ranked(mask: np.ndarray, dist: np.ndarray, alpha: np.ndarray) -> np.nd
     return order[np.arange(mask.shape[0]), rank]
 
 
-class _DEBase(GenerationalOptimizer):
+class _DEBase(InitialDistribution, GenerationalOptimizer):
     """Population, F / CR, initialisation, crossover and selection shared by both DE schemes."""
 
     supports_warm_start = True
@@ -99,15 +99,12 @@ class _DEBase(GenerationalOptimizer):
         popsize: int = 10,
         F: float = 0.5,
         CR: float = 0.9,
-        spread0: float | Sequence[float] | None = None,
-        init: str | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(dim, **kwargs)
         self.popsize = as_int("popsize", popsize, low=4)
         self.F = F
         self.CR = CR
-        self.init, self.spread0 = initial_shape(init, spread0, self.dim)
         self._pop: np.ndarray | None = None
         self._fit: np.ndarray | None = None
         self._carried: np.ndarray | None = None
@@ -148,7 +145,7 @@ class _DEBase(GenerationalOptimizer):
         the initial distribution's)."""
         pop = self._pop if self._pop is not None else self._carried
         if pop is None:
-            return nominal_spread(self.init, self.spread0)
+            return self._initial_spread()
         return population_spread(pop, self.halfwidth)
 
     def warm_state(self) -> WarmState:
@@ -167,11 +164,7 @@ class _DEBase(GenerationalOptimizer):
     def _initial(self) -> np.ndarray:
         if self._carried is not None:
             return self._carried.copy()
-        n = self.popsize
-        if self.init == "uniform":
-            return self._initial_cloud(n, self.x0, self.spread0, "uniform")
-        assert self.spread0 is not None
-        return self.x0 + self._rng.standard_normal((n, self.dim)) * (self.spread0 * self.halfwidth)
+        return self._sample_initial(self.popsize, self.x0)
 
     def _crossover(self, target: np.ndarray, donor: np.ndarray) -> np.ndarray:
         n, d = target.shape
@@ -240,18 +233,13 @@ class DE(_DEBase):
         self,
         dim: int | None = None,
         *,
-        popsize: int = 10,
         n_placing: int = 5,
         n_leading: int = 5,
         n_correcting: int = 5,
-        F: float = 0.5,
-        CR: float = 0.9,
         alpha_sigma: float = 0.1,
-        spread0: float | Sequence[float] | None = None,
-        init: str | None = None,
         **kwargs: Any,
     ) -> None:
-        super().__init__(dim, popsize=popsize, F=F, CR=CR, spread0=spread0, init=init, **kwargs)
+        super().__init__(dim, **kwargs)
         self.n_placing, self.n_leading, self.n_correcting = (
             as_int(label, v, low=1, high=self.popsize)
             for label, v in (

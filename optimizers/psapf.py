@@ -52,20 +52,15 @@ class PSAPF(APF):
         dim: int | None = None,
         *,
         partitions: Sequence[Sequence[int]] | None = None,
-        layers: int = 10,
-        particles: int | None = None,
-        survival_rate: float = 0.5,
-        noise_scale: float = 0.5,
-        min_spread: float = 1e-3,
-        spread0: float | Sequence[float] = 0.5,
-        init: str = "gaussian",
-        weighting: str = "power",
         **kwargs: Any,
     ) -> None:
-        self._build(
-            dim, partitions, layers, particles, survival_rate, noise_scale, min_spread, spread0,
-            init, weighting, kwargs,
-        )  # fmt: skip
+        self._partitions_option = partitions  # read by _partition_blocks, called by APF.__init__
+        super().__init__(dim, **kwargs)
+
+    def _partition_blocks(self) -> list[np.ndarray]:
+        if self._partitions_option is None:
+            return super()._partition_blocks()
+        return as_blocks(self._partitions_option, self.dim, what="partitions")
 
     @property
     def partitions(self) -> list[np.ndarray]:

@@ -43,14 +43,14 @@ Defaults (Table 3): ``popsize=10`` (N), ``phi1 = phi2 = 2.0``, ``w_max=2.0``, ``
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
-from optimizers.base import GenerationalOptimizer, initial_shape, nominal_spread, population_spread
 from optimizers.checks import as_int, as_real
+from optimizers.generational import GenerationalOptimizer
+from optimizers.initial import InitialDistribution, population_spread
 from optimizers.warm import Knob, WarmState
 
 __all__ = ["PSO", "inertia_schedule"]
@@ -62,7 +62,7 @@ def inertia_schedule(w_max: float, generations: int, steps: int) -> np.ndarray:
     return w_max / np.exp(dc * np.arange(steps))
 
 
-class PSO(GenerationalOptimizer):
+class PSO(InitialDistribution, GenerationalOptimizer):
     """PSO with the exponential inertia schedule (see the module docstring).
 
     Args:
@@ -94,8 +94,6 @@ class PSO(GenerationalOptimizer):
         w_max: float = 2.0,
         w_min: float = 0.1,
         vmax: float = 0.5,
-        spread0: float | Sequence[float] | None = None,
-        init: str | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(dim, **kwargs)
@@ -112,7 +110,6 @@ class PSO(GenerationalOptimizer):
         self.delta_c = float(np.log(10.0 * self.w_max) / self.g_max)
         self.inertia = self.w_max
         self.inertia_history: list[float] = []
-        self.init, self.spread0 = initial_shape(init, spread0, self.dim)
         self._vmax = float(vmax) * (self.upper - self.lower)
         self._x: np.ndarray | None = None
         self._v: np.ndarray | None = None
@@ -164,7 +161,7 @@ class PSO(GenerationalOptimizer):
             return population_spread(self._x, self.halfwidth)
         if self._carried is not None:
             return population_spread(self._carried[0], self.halfwidth)
-        return nominal_spread(self.init, self.spread0)
+        return self._initial_spread()
 
     def warm_state(self) -> WarmState:
         """Positions, velocities and personal bests ``(N, D)`` (see the module docstring)."""
@@ -191,12 +188,7 @@ class PSO(GenerationalOptimizer):
                 self._x = self._bound_positions(x)
                 self._v = np.clip(v0, -self._vmax, self._vmax)
                 return self._x.copy()
-            if self.init == "uniform":
-                x = self._initial_cloud(n, self.x0, self.spread0, "uniform")
-            else:
-                assert self.spread0 is not None
-                x = self.x0 + self._rng.standard_normal((n, d)) * (self.spread0 * self.halfwidth)
-            self._x = self._bound_positions(x)
+            self._x = self._bound_positions(self._sample_initial(n, self.x0))
             self._v = self._rng.uniform(-self._vmax, self._vmax, size=(n, d))
             return self._x.copy()
         assert self._v is not None and self._p is not None and self._pf is not None

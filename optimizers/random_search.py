@@ -13,19 +13,18 @@ samples around the carried centre instead of ``x0`` (which only matters with ``s
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from optimizers.base import Optimizer, initial_shape, nominal_spread
 from optimizers.checks import as_int
+from optimizers.initial import InitialDistribution
 from optimizers.warm import WarmState
 
 __all__ = ["RandomSearch"]
 
 
-class RandomSearch(Optimizer):
+class RandomSearch(InitialDistribution):
     """Random search in the box (see the module docstring).
 
     Args:
@@ -37,21 +36,17 @@ class RandomSearch(Optimizer):
 
     name = "random"
     supports_warm_start = True
+    default_init = "uniform"
 
     def __init__(
         self,
         dim: int | None = None,
         *,
         batch_size: int = 10,
-        spread0: float | Sequence[float] | None = None,
-        init: str | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(dim, **kwargs)
         self._batch = as_int("batch_size", batch_size, low=1)
-        self.init, self.spread0 = initial_shape(
-            "uniform" if init is None else init, spread0, self.dim
-        )
         self._centre = np.array(self.x0)
         if self.warm_start is not None:
             self._centre = self.warm_start.array("centre", (self.dim,))
@@ -60,14 +55,14 @@ class RandomSearch(Optimizer):
         return self._batch
 
     def _ask(self, n: int) -> np.ndarray:
-        return self._initial_cloud(n, self._centre, self.spread0, self.init)
+        return self._sample_initial(n, self._centre)
 
     def _tell(self, x: np.ndarray, losses: np.ndarray, tickets: np.ndarray) -> None:
         pass
 
     def spread(self) -> float:
         """The sampling distribution's mean per-dimension std in half-widths."""
-        return nominal_spread(self.init, self.spread0)
+        return self._initial_spread()
 
     def warm_state(self) -> WarmState:
         """The centre: the best row so far (``x0`` before any valid loss)."""
