@@ -55,8 +55,8 @@ from typing import Any
 
 import numpy as np
 
-from optimizers.base import GenerationalOptimizer
 from optimizers.checks import as_choice, as_int, as_real, as_spread
+from optimizers.generational import GenerationalOptimizer
 from optimizers.warm import Knob, WarmState
 
 __all__ = ["CMAES"]

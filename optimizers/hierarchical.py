@@ -62,9 +62,9 @@ from typing import Any
 
 import numpy as np
 
-from optimizers.base import Optimizer
 from optimizers.blocks import apportion, as_blocks
 from optimizers.checks import as_choice, as_int, as_real
+from optimizers.optimizer import Optimizer
 from optimizers.warm import Knob, WarmState
 
 __all__ = ["KEEP_RULES", "SPLITS", "STEP_ESTIMATES", "Hierarchical", "apportion"]

@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from optimizers.base import Optimizer
 from optimizers.checks import as_int, as_spread
+from optimizers.optimizer import Optimizer
 
 __all__ = [
     "NevergradError",

@@ -25,8 +25,9 @@ from importlib.metadata import entry_points
 from typing import Any
 
 from optimizers import hierarchical
-from optimizers.base import Optimizer, RngLike
+from optimizers.checks import RngLike
 from optimizers.hierarchical import Hierarchical
+from optimizers.optimizer import Optimizer
 
 __all__ = ["ENTRY_POINT_GROUP", "make", "names", "options_of", "register"]
 
