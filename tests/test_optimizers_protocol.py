@@ -276,3 +276,37 @@ def test_a_failure_inside_nevergrad_is_a_named_error():
         opt.ask()
     with pytest.raises(ValueError, match="ng:ParametrizedCMA failed inside nevergrad"):
         optimizers.make("ng:ParametrizedCMA", dim=3, budget=20, popsize="many")
+
+
+def test_base_still_exports_the_names_that_moved_to_their_homes():
+    import optimizers.base as base
+    from optimizers import checks, generational, initial, optimizer, space
+
+    homes = {
+        "Optimizer": optimizer,
+        "Result": optimizer,
+        "BudgetExhaustedError": optimizer,
+        "minimize": optimizer,
+        "GenerationalOptimizer": generational,
+        "initial_shape": initial,
+        "nominal_spread": initial,
+        "population_spread": initial,
+        "BOUNDARIES": space,
+        "reflect": space,
+        "as_generator": checks,
+        "RngLike": checks,
+    }
+    assert set(homes) == set(base.__all__)
+    for name, home in homes.items():
+        assert getattr(base, name) is getattr(home, name), name
+    assert optimizers.GenerationalOptimizer is generational.GenerationalOptimizer
+
+
+@pytest.mark.parametrize("name", ["de", "de-rand-1-bin", "pso", "random"])
+def test_init_and_spread0_are_declared_and_checked_once_for_every_user(name):
+    assert {"init", "spread0"} <= set(optimizers.options_of(name))
+    with pytest.raises(ValueError, match="init='gaussian' needs spread0="):
+        optimizers.make(name, dim=3, budget=40, rng=0, init="gaussian")
+    opt = optimizers.make(name, dim=3, budget=40, rng=0, spread0=[0.1, 0.2, 0.3])
+    assert opt.init == ("uniform" if name == "random" else "gaussian")
+    np.testing.assert_array_equal(opt.spread0, [0.1, 0.2, 0.3])
