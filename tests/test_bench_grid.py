@@ -223,8 +223,12 @@ def test_register_sequence_refuses_a_clash_and_lambdas_stay_local(dummy: str) ->
 
 
 # ---------------------------------------------------------------------------------- identity
+def _paper_grid(**kw) -> Grid:
+    return _grid(protocols=["paper"], **kw)
+
+
 def test_run_ids_and_seeds_are_stable(dummy: str) -> None:
-    runs = _grid().runs()
+    runs = _paper_grid().runs()  # the paper's protocol: fixed by the paper, unlike fair's tuning
     assert len(runs) == 3 * 2
     # golden values: a change here changes every stored result's identity (bump FORMAT_VERSION)
     first = runs[0]
@@ -235,23 +239,24 @@ def test_run_ids_and_seeds_are_stable(dummy: str) -> None:
     assert len({r.rng_seed for r in runs}) == len(runs)
     assert all(0 <= r.rng_seed < 2**63 for r in runs)
     # the same run in another grid (other algorithms, other seed list) has the same identity
-    other = _grid(algorithms=["pso", "apf"], seeds=[1, 0]).runs()
+    other = _paper_grid(algorithms=["pso", "apf"], seeds=[1, 0]).runs()
     by_key = {(r.algorithm, r.seed): r for r in other}
     assert by_key[("apf", 0)] == first
     # the seed column is the seed index, shared by all algorithms of a problem
     assert {r.seed for r in runs} == {0, 1}
     # the context is part of the identity
-    assert _grid(seed=4).runs()[0].run_id != first.run_id
-    assert _grid(frames=3).runs()[0].run_id != first.run_id
-    assert _grid(seed=4).runs()[0].rng_seed != first.rng_seed
+    assert _paper_grid(seed=4).runs()[0].run_id != first.run_id
+    assert _paper_grid(frames=3).runs()[0].run_id != first.run_id
+    assert _paper_grid(seed=4).runs()[0].rng_seed != first.rng_seed
     # options are canonical: key order does not matter
-    a = _grid(algorithms=[{"name": "de", "options": {"CR": 0.5, "F": 0.4}}]).runs()[0]
-    b = _grid(algorithms=[{"name": "de", "options": {"F": 0.4, "CR": 0.5}}]).runs()[0]
+    a = _paper_grid(algorithms=[{"name": "de", "options": {"CR": 0.5, "F": 0.4}}]).runs()[0]
+    b = _paper_grid(algorithms=[{"name": "de", "options": {"F": 0.4, "CR": 0.5}}]).runs()[0]
+    assert _grid().runs()[0].run_id != first.run_id  # the protocol is part of the identity
     assert a.run_id == b.run_id and a.options == '{"CR":0.5,"F":0.4}'
 
 
-GOLDEN_RUN_ID = "a17cd88a1ed0abe6"  # the protocol (fair, by content) is part of the identity
-GOLDEN_RNG_SEED = 5599173990912811477
+GOLDEN_RUN_ID = "650fba8b69d46bb2"  # the protocol (paper, by content) is part of the identity
+GOLDEN_RNG_SEED = 6910146546907061171
 
 
 def test_hierarchical_prefix() -> None:

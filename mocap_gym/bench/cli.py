@@ -459,9 +459,9 @@ def cmd_list(args: argparse.Namespace) -> int:
                 f"  {name:14s} options: {', '.join(opts) if opts else ('any' if opts is None else 'none')}"
             )
     if what in (None, "sequences"):
-        from mocap_gym.bench import grid as grid_mod
+        from mocap_gym.datasets.resolver import suite_index
 
-        index = grid_mod._suite_index()
+        index = suite_index()
         print("sequences (a suite, suite/sequence, or package.module:function):")
         if not index:
             print("  (no suites: mocap_gym.datasets.suites is not available)")

@@ -24,7 +24,7 @@ from mocap_gym.bench.cli import one_line, positive_int
 
 def measure_cells(grid, sample_frames: int = 3, sequence_ref: str | None = None) -> list[dict]:
     """Median seconds per frame of every (algorithm, options, layout, budget) cell of ``grid``."""
-    from mocap_gym.bench.grid import load_sequence
+    from mocap_gym.datasets.resolver import load_source
     from mocap_gym.envs.problem import Tracking
     from mocap_gym.tracking.tracker import track
 
@@ -32,7 +32,7 @@ def measure_cells(grid, sample_frames: int = 3, sequence_ref: str | None = None)
     spec = next((r for r in runs if sequence_ref in (None, r.sequence_ref, r.sequence)), None)
     if spec is None:
         raise ValueError(f"sequence {sequence_ref!r} is not in the grid")
-    seq = load_sequence(spec.source)
+    seq = load_source(spec.source)
     n = min(int(sample_frames), len(seq))
     if n < 1:
         raise ValueError("sample_frames must be >= 1")
@@ -118,10 +118,10 @@ def cmd_cost(args: argparse.Namespace) -> int:
     elif fr is not None and fr[1] is not None:
         fps = fr[1] - fr[0]
     else:
-        from mocap_gym.bench.grid import load_sequence
+        from mocap_gym.datasets.resolver import load_source
 
         spec = grid.runs()[0]
-        fps = len(load_sequence(spec.source))
+        fps = len(load_source(spec.source))
     proj = project(grid, cells, fps, args.cores)
     print(f"{'algorithm':>12} {'layout':>6} {'budget':>6} {'s/frame':>8}")
     for c in cells:

@@ -33,15 +33,9 @@ once: an unknown algorithm (with close matches), an unknown option, a budget an 
 cannot work with (each optimizer is built once per layout and budget with the grid's options,
 the hierarchical ones for every step of the paper's hierarchy with its share of the budget), a
 sequence that is not there, an unknown layout, bad seeds or frames.
+**Run identity** and the run data: :mod:`mocap_gym.bench.run_spec`; the checks of
+:meth:`Grid.validate`: :mod:`mocap_gym.bench.grid_checks`.
 
-**Run identity.** A run is (algorithm, options, layout, budget, sequence, seed index). Its
-``run_id`` is a stable hash (SHA-256, 16 hex digits) of these coordinates and of the context;
-its RNG seed is ``SeedSequence(grid_seed, spawn_key=<8 words of the same hash>)`` reduced to a
-63-bit int, so every run's result is the same whatever the executor, the worker count or the
-order of execution. The ``seed`` column of the results is the seed *index* (0..n−1), shared by
-every algorithm and layout of a problem, which is what the paired statistics need (the
-problem of :mod:`mocap_gym.bench.stats` is (layout, budget, sequence, seed)); the derived RNG
-seed is stored as ``rng_seed``.
 
 **Custom sequences.** :func:`register_sequence` adds a name → factory for this process;
 factories that are module-level functions travel to worker processes by their
@@ -52,26 +46,48 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import hashlib
-import json
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from mocap_gym.bench import grid_checks
+from mocap_gym.bench.preset_files import preset_names, preset_path
+from mocap_gym.bench.run_spec import (
+    FORMAT_VERSION,
+    HIER_PREFIX,
+    Algorithm,
+    GridError,
+    RunSpec,
+    derive_seed,
+)
+from mocap_gym.bench.run_spec import canonical_json as _canonical_json
+from mocap_gym.bench.run_spec import run_identity as _identity
 
+# Sequences are resolved by mocap_gym.datasets.resolver (one resolver for the package); the
+# names stay importable from here. ``load_sequence`` is the old name of ``load_source``.
+from mocap_gym.datasets.resolver import expand_sequence as _expand_sequence
+from mocap_gym.datasets.resolver import (
+    load_source,
+    register_sequence,
+    registered_sequences,
+    unregister_sequence,
+)
+from mocap_gym.datasets.resolver import load_source as load_sequence
+from mocap_gym.datasets.resolver import suite_index as _suite_index
 from mocap_gym.problem.protocol import DEFAULT_PROTOCOL
 
 __all__ = [
     "FORMAT_VERSION",
+    "HIER_PREFIX",
     "Algorithm",
     "Grid",
     "GridError",
     "RunSpec",
+    "derive_seed",
     "load_sequence",
+    "load_source",
     "preset_names",
     "preset_path",
     "register_sequence",
@@ -79,11 +95,6 @@ __all__ = [
     "unregister_sequence",
 ]
 
-#: Version of the run identity and results layout. A results folder written with another
-#: version is refused (see :func:`mocap_gym.bench.runner.check_results_dir`).
-FORMAT_VERSION = 2  # 2: the protocol is part of every run's identity
-
-HIER_PREFIX = "h-"
 _GRID_KEYS = {
     "protocols",
     "anytime",
@@ -100,165 +111,6 @@ _GRID_KEYS = {
     "frames",
     "model_subject",
 }
-
-
-class GridError(ValueError):
-    """A grid that cannot run; ``problems`` lists every reason found."""
-
-    def __init__(self, problems: list[str], source: str = "grid") -> None:
-        self.problems = list(problems)
-        lines = "\n".join(f"  - {p}" for p in self.problems)
-        super().__init__(f"{source} is not valid ({len(self.problems)} problem(s)):\n{lines}")
-
-
-def _canonical_json(obj: Any) -> str:
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
-
-
-# --------------------------------------------------------------------------------------------
-# Sequences: resolved by mocap_gym.datasets.resolver (one resolver for the package); the names
-# stay importable from here. ``load_sequence`` is the old name of ``load_source``.
-# --------------------------------------------------------------------------------------------
-from mocap_gym.datasets import resolver as _resolver  # noqa: E402
-
-register_sequence = _resolver.register_sequence
-unregister_sequence = _resolver.unregister_sequence
-registered_sequences = _resolver.registered_sequences
-load_source = _resolver.load_source
-load_sequence = load_source
-_expand_sequence = _resolver.expand_sequence
-_suite_index = _resolver.suite_index
-
-
-# --------------------------------------------------------------------------------------------
-# Algorithms and runs
-# --------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Algorithm:
-    """An algorithm of the grid: a registry name (``h-`` prefix: hierarchical) and its options."""
-
-    name: str
-    options: Mapping[str, Any] = field(default_factory=dict)
-
-    @property
-    def hierarchical(self) -> bool:
-        return self.name.startswith(HIER_PREFIX)
-
-    @property
-    def optimizer(self) -> str:
-        """The registry name given to the tracker (without the ``h-`` prefix)."""
-        return self.name[len(HIER_PREFIX) :] if self.hierarchical else self.name
-
-    @property
-    def options_json(self) -> str:
-        return _canonical_json(dict(self.options))
-
-    @classmethod
-    def parse(cls, entry: Any) -> Algorithm:
-        if isinstance(entry, Algorithm):
-            return entry
-        if isinstance(entry, str):
-            return cls(entry, {})
-        if isinstance(entry, Mapping):
-            extra = sorted(set(entry) - {"name", "options"})
-            if "name" not in entry or extra:
-                raise ValueError(
-                    f"an algorithm is a name or a table {{name, options}}, got {dict(entry)!r}"
-                )
-            options = entry.get("options") or {}
-            if not isinstance(options, Mapping):
-                raise ValueError(f"options of {entry['name']!r} must be a table, got {options!r}")
-            return cls(str(entry["name"]), dict(options))
-        raise ValueError(f"an algorithm is a name or a table {{name, options}}, got {entry!r}")
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "options": dict(self.options)}
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """One run of a grid: everything a worker needs, picklable, no live objects.
-
-    ``sequence`` is the short name written in the results, ``sequence_ref`` the grid's
-    reference to it, ``source`` how a worker loads it (:func:`load_sequence`); ``seed`` the
-    seed index, ``rng_seed`` the seed given to :func:`mocap_gym.tracking.tracker.track`.
-    """
-
-    run_id: str
-    algorithm: str
-    options: str  # canonical JSON
-    layout: str
-    budget: int
-    sequence: str
-    sequence_ref: str
-    source: str
-    seed: int
-    rng_seed: int
-    backend: str
-    resolution: tuple[int, int] | None
-    frames: tuple[int, int | None] | None
-    model_subject: str
-    protocol: str = "paper"  # the protocol's name (written in the results)
-    protocol_json: str = ""  # its content, canonical JSON (what the worker runs)
-    trace_dir: str | None = None  # anytime logs: the worker writes the run's trace here
-
-    def protocol_object(self):
-        """The :class:`~mocap_gym.problem.Protocol` this run is measured under."""
-        from mocap_gym.problem import Protocol, get_protocol
-
-        if not self.protocol_json:
-            return get_protocol(self.protocol)
-        return Protocol.from_dict(json.loads(self.protocol_json), f"protocol of run {self.run_id}")
-
-    @property
-    def hierarchical(self) -> bool:
-        return self.algorithm.startswith(HIER_PREFIX)
-
-    @property
-    def optimizer(self) -> str:
-        return self.algorithm[len(HIER_PREFIX) :] if self.hierarchical else self.algorithm
-
-    def label(self) -> str:
-        opts = "" if self.options == "{}" else self.options
-        return (
-            f"{self.algorithm}{opts} {self.layout}DOF b{self.budget} {self.sequence} "
-            f"seed {self.seed}"
-        )
-
-
-def _identity(coords: Mapping[str, Any], context: Mapping[str, Any]) -> bytes:
-    payload = {"format": FORMAT_VERSION, "run": dict(coords), "context": dict(context)}
-    return hashlib.sha256(_canonical_json(payload).encode()).digest()
-
-
-def derive_seed(grid_seed: int, digest: bytes) -> int:
-    """The RNG seed of a run: ``SeedSequence(grid_seed, spawn_key=<digest words>)`` → 63 bits."""
-    words = tuple(int.from_bytes(digest[i : i + 4], "little") for i in range(0, 32, 4))
-    ss = np.random.SeedSequence(int(grid_seed), spawn_key=words)
-    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
-
-
-# --------------------------------------------------------------------------------------------
-# The grid
-# --------------------------------------------------------------------------------------------
-def _presets_dir() -> Path:
-    return Path(str(resources.files("mocap_gym.bench") / "presets"))
-
-
-def preset_names() -> list[str]:
-    """Names of the presets shipped in ``mocap_gym/bench/presets/``."""
-    return sorted(p.stem for p in _presets_dir().glob("*.toml"))
-
-
-def preset_path(name: str) -> Path:
-    path = _presets_dir() / f"{name}.toml"
-    if not path.is_file():
-        close = difflib.get_close_matches(name, preset_names(), n=3, cutoff=0.4)
-        raise ValueError(
-            f"unknown preset {name!r}; presets: {', '.join(preset_names())}"
-            + (f" (did you mean {', '.join(close)}?)" if close else "")
-        )
-    return path
 
 
 @dataclass
@@ -542,160 +394,24 @@ class Grid:
 
     # ---------------------------------------------------------------- validation
     def validate(self) -> Grid:
-        """Check everything that can be checked without running; GridError lists all problems."""
+        """Check everything that can be checked without running; GridError lists all problems.
+
+        The checks are those of :mod:`mocap_gym.bench.grid_checks`.
+        """
         problems: list[str] = []
-        problems += self._check_scalars()
-        layouts_ok = self._check_layouts(problems)
+        problems += grid_checks.check_scalars(self)
+        layouts_ok = grid_checks.check_layouts(self, problems)
         try:
             seqs = self.expanded_sequences()
         except GridError as e:
             problems += e.problems
         else:
-            shorts: dict[str, str] = {}
-            for ref, short, _ in seqs:
-                if short in shorts and shorts[short] != ref:
-                    problems.append(
-                        f"sequences {shorts[short]!r} and {ref!r} share the name {short!r} in the "
-                        "results; run them in separate grids"
-                    )
-                shorts.setdefault(short, ref)
+            problems += grid_checks.check_sequence_names(seqs)
             if not seqs and self.sequences:
                 problems.append("the grid's sequences expand to no sequence at all")
         if not self.sequences:
             problems.append("the grid has no sequences")
-        problems += self._check_algorithms(layouts_ok)
+        problems += grid_checks.check_algorithms(self, layouts_ok)
         if problems:
             raise GridError(problems, f"grid {self.name!r}")
         return self
-
-    def _check_scalars(self) -> list[str]:
-        p = []
-        if not self.algorithms:
-            p.append("the grid has no algorithms")
-        names = [(a.name, a.options_json) for a in self.algorithms]
-        dups = sorted({f"{n}{o}" for n, o in names if names.count((n, o)) > 1})
-        if dups:
-            p.append(f"algorithms listed twice with the same options: {dups}")
-        if not self.budgets:
-            p.append("the grid has no budgets")
-        for b in self.budgets:
-            if isinstance(b, bool) or not isinstance(b, int | np.integer) or b < 1:
-                p.append(f"a budget is an int >= 1 (evaluations per frame), got {b!r}")
-        if isinstance(self.seeds, bool):
-            p.append(f"seeds is a count or a list of seed indices, got {self.seeds!r}")
-        elif isinstance(self.seeds, int):
-            if self.seeds < 1:
-                p.append(f"seeds (a count) must be >= 1, got {self.seeds}")
-        else:
-            try:
-                idx = [s for s in self.seeds]
-            except TypeError:
-                idx = None
-            if (
-                idx is None
-                or not idx
-                or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in idx)
-            ):
-                p.append(f"seeds is a count or a non-empty list of ints >= 0, got {self.seeds!r}")
-            elif len(set(idx)) != len(idx):
-                p.append(f"seed indices listed twice: {idx}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            p.append(f"the grid seed is an int >= 0, got {self.seed!r}")
-        if self.resolution is not None and (
-            len(self.resolution) != 2
-            or not all(isinstance(v, int) and v > 0 for v in self.resolution)
-        ):
-            p.append(f"resolution is [width, height] in pixels, got {list(self.resolution)!r}")
-        fr = self.frames
-        if fr is not None:
-            if isinstance(fr, bool):
-                p.append(f"frames is N (first N), [start, stop] or omitted, got {fr!r}")
-            elif isinstance(fr, int):
-                if fr < 1:
-                    p.append(f"frames (first N) must be >= 1, got {fr}")
-            elif (
-                len(fr) != 2
-                or not isinstance(fr[0], int)
-                or fr[0] < 0
-                or not (fr[1] is None or (isinstance(fr[1], int) and fr[1] > fr[0]))
-            ):
-                p.append(f"frames is N (first N), [start, stop] with 0 <= start < stop, got {fr!r}")
-        try:
-            from mocap_gym.rendering import backends
-
-            if self.backend not in backends():
-                p.append(
-                    f"unknown rendering backend {self.backend!r}; available: {list(backends())}"
-                )
-        except ImportError as e:  # pragma: no cover - the package is part of mocap_gym
-            p.append(f"cannot import the renderers: {e}")
-        return p
-
-    def _check_layouts(self, problems: list[str]) -> list[Any]:
-        from mocap_gym.body.layouts import get_layout
-
-        ok = []
-        if not self.layouts:
-            problems.append("the grid has no layouts")
-        for name in self.layouts:
-            try:
-                ok.append(get_layout(name))
-            except ValueError as e:
-                problems.append(str(e))
-        return ok
-
-    def _check_algorithms(self, layouts: Iterable[Any]) -> list[str]:
-        """Build each optimizer once per (layout, budget) with its options; collect the errors."""
-        import optimizers
-
-        problems: list[str] = []
-        layouts = list(layouts)
-        budgets = [b for b in self.budgets if isinstance(b, int) and b >= 1]
-        for algo in self.algorithms:
-            base = algo.optimizer
-            if not base:
-                problems.append(f"algorithm {algo.name!r} names no optimizer after {HIER_PREFIX!r}")
-                continue
-            try:
-                known = optimizers.options_of(base)
-            except ValueError:
-                close = difflib.get_close_matches(base, optimizers.names(), n=5, cutoff=0.5)
-                if algo.hierarchical:
-                    close = [HIER_PREFIX + c for c in close]
-                else:
-                    close += difflib.get_close_matches(
-                        base, [HIER_PREFIX + n for n in optimizers.names()], n=2, cutoff=0.7
-                    )
-                problems.append(
-                    f"unknown algorithm {algo.name!r}; close matches: {', '.join(close) or 'none'}. "
-                    f"Known: {', '.join(optimizers.names())} (prefix h- for the hierarchical "
-                    "variant; ng:<Name> for nevergrad's)"
-                )
-                continue
-            if known is not None:
-                unknown = sorted(set(algo.options) - set(known))
-                if unknown:
-                    problems.append(
-                        f"{algo.name!r} does not take option(s) {unknown}; it accepts: "
-                        f"{', '.join(known) or 'no options'}"
-                    )
-                    continue
-            seen: set[str] = set()
-            for layout in layouts:
-                for budget in budgets:
-                    msg = self._try_build(algo, layout, budget)
-                    if msg and msg not in seen:
-                        seen.add(msg)
-                        problems.append(msg)
-        return problems
-
-    def _try_build(self, algo: Algorithm, layout, budget: int) -> str | None:
-        from mocap_gym.problem import validate_algorithm
-
-        where = f"{algo.name!r} with options {algo.options_json} on the {layout.name}-DOF layout at budget {budget}"
-        for protocol in self.protocols:
-            try:
-                validate_algorithm(algo.name, layout.name, budget, protocol, dict(algo.options))
-            except (ValueError, TypeError) as e:
-                return f"{where} under protocol {protocol.name!r} cannot be built: {e}"
-        return None

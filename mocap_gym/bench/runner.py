@@ -57,7 +57,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mocap_gym.bench.grid import Grid, GridError, RunSpec, load_sequence
+from mocap_gym.bench.grid import Grid, GridError, RunSpec
 from mocap_gym.bench.results_folder import (  # re-exported: the results folder's API
     COLUMNS,
     GRID_JSON,
@@ -74,6 +74,7 @@ from mocap_gym.bench.results_folder import (  # re-exported: the results folder'
     scan_results,
     write_run,
 )
+from mocap_gym.datasets.resolver import load_source
 
 __all__ = [
     "COLUMNS",
@@ -141,7 +142,7 @@ def cached_tracking(spec: RunSpec):
     )  # fmt: skip
 
     def make():
-        seq = sequences.get(spec.source, lambda: load_sequence(spec.source))
+        seq = sequences.get(spec.source, lambda: load_source(spec.source))
         return sequence_problem(
             seq,
             p,
