@@ -81,7 +81,11 @@ def test_report_adds_the_finding_by_protocol_table(tmp_path: Path) -> None:
     fair, paper = row.split(" | ")[1:3]
     assert fair.startswith("contradicted (Holm p ≤ ") and " mm)" in fair
     assert paper.startswith("holds (Holm p ≤ ")
-    assert "- tracking protocols: fair, paper" in md
+    # the protocols are stated once, in the first lines, not again under Data
+    first = md.split("## Data")[0]
+    assert "**Tracking protocol `fair`**" in first and "**Tracking protocol `paper`**" in first
+    assert md.count("**Tracking protocol `fair`**") == 1
+    assert "tracking protocols:" not in md
     assert "| h-cmaes@fair |" in md or "h-cmaes@fair" in md  # labels carry the protocol
     wil = pd.read_csv(tmp_path / "tables" / "wilcoxon.csv")
     assert set(wil["protocol"]) == {"fair", "paper"}
@@ -92,5 +96,5 @@ def test_one_protocol_column_leaves_the_report_as_it_was(tmp_path: Path) -> None
     df = synthetic_results(budgets=(500,), sequences=("S1_walking",), n_failed=1)
     old = write_report(df, tmp_path / "old").read_text(encoding="utf-8")
     new = write_report(df.assign(protocol="paper"), tmp_path / "new").read_text(encoding="utf-8")
-    added = "- tracking protocols: paper\n"
-    assert added in new and new.replace(added, "") == old
+    assert new == old  # results without the column were measured under the paper's protocol
+    assert new.count("**Tracking protocol `paper`**") == 1

@@ -251,11 +251,6 @@ def _data_section(inp: _Inputs, left_out: Sequence[str] = ()) -> list[str]:
         f"- layouts (DOF): {', '.join(inp.layouts) or '–'}; budgets (evaluations per frame): "
         f"{', '.join(map(str, inp.budgets)) or '–'}",
         f"- sequences: {', '.join(inp.sequences) or '–'}; seeds: {len(inp.seeds)}",
-        *(
-            [f"- tracking protocols: {', '.join(inp.protocols)}"]
-            if st.PROTOCOL in inp.df.columns
-            else []
-        ),
         "",
         "Units: errors in mm (paper Eq. 20), lower is better. A run's error is the mean over "
         "its frames with valid ground truth. The Friedman/Holm block and the Wilcoxon unit of "
