@@ -279,7 +279,7 @@ def register_report(subparsers: Any) -> argparse.ArgumentParser:
         "--no-references",
         action="store_true",
         help="leave out the reference floors (the error of not tracking and the fitness of the "
-        "true pose), which load the grid's sequences",
+        "true pose) and the mask quality, which load the grid's sequences",
     )
     p.set_defaults(func=cmd_report)
     return p
@@ -311,18 +311,28 @@ def _key_sections(md: str, max_lines: int = 40) -> str:
 
 
 def _references(df, meta: dict):
-    """The reference floors of the results' (sequence, layout) pairs, or None (with a warning
-    on stderr) when the grid's sequences cannot be rebuilt here."""
+    """``(reference floors, mask quality)`` of the results' sequences (each None, with a
+    warning on stderr, when it cannot be computed here, e.g. the grid's sequences are gone)."""
     from mocap_gym.bench.grid import Grid
-    from mocap_gym.bench.reference import reference_table
+    from mocap_gym.bench.reference import mask_quality_table, reference_table
 
     try:
         grid = Grid.from_dict(meta["grid"])
         present = set(zip(df["sequence"], df["layout"].astype(str), strict=True))
         specs = [s for s in grid.runs() if (s.sequence, s.layout) in present]
-        return reference_table(specs, progress=True)
     except Exception as e:  # the report stands without them
-        print(f"warning: reference floors left out: {e}", file=sys.stderr)
+        print(f"warning: reference floors and mask quality left out: {e}", file=sys.stderr)
+        return None, None
+    refs = _or_warn("reference floors", lambda: reference_table(specs, progress=True))
+    return refs, _or_warn("mask quality", lambda: mask_quality_table(specs))
+
+
+def _or_warn(what: str, compute):
+    """``compute()``, or None with a warning on stderr if it fails (the report stands without)."""
+    try:
+        return compute()
+    except Exception as e:
+        print(f"warning: {what} left out: {e}", file=sys.stderr)
         return None
 
 
@@ -368,7 +378,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     grid = meta.get("grid")
     name = grid.get("name", "") if isinstance(grid, dict) else ""
     title = args.title or (f"mocap_gym benchmark: grid {name!r}" if name else "mocap_gym benchmark")
-    refs = None if args.no_references else _references(df, meta)
+    refs, quality = (None, None) if args.no_references else _references(df, meta)
     anytime = _anytime_logs(Path(args.dir))
     try:
         path = write_report(
@@ -379,6 +389,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             references=refs,
             left_out=stored.problems,
             anytime=anytime,
+            mask_quality=quality,
         )
     except (ValueError, OSError) as e:
         return _error(str(e))

@@ -24,6 +24,11 @@ Reading a run against them (:func:`compare_with_references`): an estimate that f
 at least as well as the truth (``fitness <= truth_fitness``) yet is far from it is limited by
 the *fitness*: more evaluations would not help. An estimate that fits worse than the truth is
 limited by the *search*. None of these numbers costs a run's budget; they are diagnostics.
+
+:func:`mask_quality_table` says how good the masks the fitness reads are: per sequence, the
+IoU, precision and recall of its foreground masks against its exact silhouettes over the
+grid's frames (:func:`mocap_gym.datasets.synthetic.noise.sequence_mask_quality`), as the mean
+and the worst frame; NaN for a sequence without exact silhouettes (real data).
 """
 
 from __future__ import annotations
@@ -33,7 +38,13 @@ from collections.abc import Iterable
 import numpy as np
 import pandas as pd
 
-__all__ = ["REFERENCE_COLUMNS", "compare_with_references", "reference_table"]
+__all__ = [
+    "MASK_QUALITY_COLUMNS",
+    "REFERENCE_COLUMNS",
+    "compare_with_references",
+    "mask_quality_table",
+    "reference_table",
+]
 
 #: Columns of :func:`reference_table`.
 REFERENCE_COLUMNS = (
@@ -44,6 +55,19 @@ REFERENCE_COLUMNS = (
     "hold_fitness",
     "truth_error_mm",
     "truth_fitness",
+)
+
+
+#: Columns of :func:`mask_quality_table`.
+MASK_QUALITY_COLUMNS = (
+    "sequence",
+    "frames",
+    "iou_mean",
+    "iou_min",
+    "precision_mean",
+    "precision_min",
+    "recall_mean",
+    "recall_min",
 )
 
 
@@ -126,6 +150,42 @@ def reference_table(specs: Iterable, progress: bool = False) -> pd.DataFrame:
     if not parts:
         return pd.DataFrame({c: pd.Series(dtype=object) for c in REFERENCE_COLUMNS})
     return pd.concat(parts, ignore_index=True)[list(REFERENCE_COLUMNS)]
+
+
+def _one_spec_per(specs: Iterable, key) -> dict:
+    """``{key(spec): spec}``, first spec of each key kept."""
+    chosen: dict = {}
+    for spec in specs:
+        chosen.setdefault(key(spec), spec)
+    return chosen
+
+
+def mask_quality_table(specs: Iterable) -> pd.DataFrame:
+    """Mask quality of each sequence of ``specs`` (grid ``RunSpec``s) over the frames the grid
+    tracks: one row per sequence, columns :data:`MASK_QUALITY_COLUMNS` (IoU, precision and
+    recall of the masks against the exact silhouettes, the mean over frames and the worst
+    frame; see :func:`mocap_gym.datasets.synthetic.noise.sequence_mask_quality`).
+
+    A sequence without exact silhouettes gets NaN in the quality columns. A sequence that
+    cannot be loaded raises ``ValueError``.
+    """
+    from mocap_gym.datasets.resolver import load_source
+    from mocap_gym.datasets.synthetic.noise import sequence_mask_quality
+
+    rows = []
+    for name, spec in sorted(_one_spec_per(specs, lambda s: s.sequence).items()):
+        try:
+            seq = load_source(spec.source)
+        except Exception as e:
+            raise ValueError(f"sequence {name!r} ({spec.source}) cannot be loaded: {e}") from e
+        window = range(len(seq)) if spec.frames is None else range(len(seq))[slice(*spec.frames)]
+        try:
+            row = sequence_mask_quality(seq, frames=window)
+        except ValueError:  # no exact silhouettes (or no frame): nothing to compare with
+            row = {"frames": len(window)}
+        rows.append({"sequence": name, **row})
+    out = pd.DataFrame(rows, columns=list(MASK_QUALITY_COLUMNS))
+    return out.astype({c: float for c in MASK_QUALITY_COLUMNS[2:]})
 
 
 def compare_with_references(

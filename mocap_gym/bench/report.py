@@ -35,6 +35,8 @@ from mocap_gym.bench import stats as st
 from mocap_gym.bench.markdown import fmt_cell as _fmt
 from mocap_gym.bench.markdown import fmt_p as _p
 from mocap_gym.bench.markdown import markdown_table
+from mocap_gym.bench.report_references import mask_quality_section, reference_section
+from mocap_gym.bench.report_references import tracked_references as _tracked_references
 
 __all__ = ["markdown_table", "write_report"]
 
@@ -140,6 +142,7 @@ def write_report(
     references: pd.DataFrame | None = None,
     left_out: Sequence[str] = (),
     anytime: pd.DataFrame | None = None,
+    mask_quality: pd.DataFrame | None = None,
 ) -> Path:
     """Write the benchmark report for the results ``df`` into ``out_dir``.
 
@@ -155,6 +158,9 @@ def write_report(
             (:attr:`mocap_gym.bench.runner.StoredResults.problems`), listed under Data.
         anytime: the anytime logs of the runs (:func:`mocap_gym.bench.anytime.read_ioh`), or
             None; when given, the figures gain a fixed-budget and a fixed-target ECDF view.
+        mask_quality: per sequence, the masks against the exact silhouettes
+            (:func:`mocap_gym.bench.reference.mask_quality_table`), or None to leave its
+            section out.
 
     Returns:
         Path of ``out_dir/report.md``. Tables go to ``out_dir/tables``, figures to
@@ -173,7 +179,9 @@ def write_report(
     md += _findings_section(inp)
     md += _summary_section(inp)
     if references is not None:
-        md += _reference_section(inp.frames, references, inp.tables)
+        md += reference_section(inp.frames, references, inp.tables)
+    if mask_quality is not None:
+        md += mask_quality_section(mask_quality, inp.tables)
     md += _friedman_section(inp)
     md += _wilcoxon_section(inp)
     md += _figures_section(inp)
@@ -507,12 +515,6 @@ def _failed_section(inp: _Inputs) -> list[str]:
     ]
 
 
-def _tracked_references(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
-    """The reference rows of the (sequence, layout, frame) triples the runs tracked."""
-    keys = ["sequence", "layout", "frame"]
-    return refs.merge(frames[keys].drop_duplicates(), on=keys, how="inner")
-
-
 def _hold_cells(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
     """ "mean / median" hold error per (layout, sequence) over the frames the runs tracked."""
     h = _tracked_references(frames, refs)
@@ -521,69 +523,6 @@ def _hold_cells(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
         g["mean"].map("{:.1f}".format) + " / " + g["median"].map("{:.1f}".format)
     )
     return g[["layout", "sequence", "hold (no tracking)"]]
-
-
-def _reference_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) -> list[str]:
-    """The "Reference floors" section (see :mod:`mocap_gym.bench.reference`)."""
-    from mocap_gym.bench.reference import compare_with_references
-
-    md = ["## Reference floors: not tracking, and the fitness of the true pose", ""]
-    refs.to_csv(tables / "references.csv", index=False)
-    if frames.empty:
-        return [*md, "_No valid frame to compare._", ""]
-    per_seq = (
-        _tracked_references(frames, refs)
-        .groupby(["layout", "sequence"])
-        .agg(
-            frames=("frame", "size"),
-            hold_error_mm=("hold_error_mm", "mean"),
-            truth_error_mm=("truth_error_mm", "mean"),
-            hold_fitness=("hold_fitness", "mean"),
-            truth_fitness=("truth_fitness", "mean"),
-        )
-        .reset_index()
-    )
-    per_seq.to_csv(tables / "reference_floors.csv", index=False)
-    comp = compare_with_references(frames, refs)
-    comp.to_csv(tables / "reference_comparison.csv", index=False)
-    by_seq = ("treatment", "layout", "budget", "sequence")
-    compare_with_references(frames, refs, by=by_seq).to_csv(
-        tables / "reference_comparison_by_sequence.csv", index=False
-    )
-    md += [
-        "Per sequence, over the tracked frames: **hold** = holding the runs' start pose on "
-        "every frame (no tracking at all); **truth** = the true pose as the runs can reach it (the "
-        "layout's DOF true, the others held at the start pose as every run holds them), "
-        "scored by the same fitness (backend, resolution, tracking model) as the runs. "
-        "Errors in mm (Eq. 20), fitness as Eq. 5 (lower is better).",
-        "",
-        markdown_table(per_seq),
-        "Per algorithm: *beats hold* = share of frames whose error is below the hold error; "
-        "*fitness gap* = mean(fitness of the estimate − fitness of the truth); *fits ≥ truth* = "
-        "share of frames whose estimate fits the masks at least as well as the true pose, and "
-        "*error there* their mean error. A negative gap or a large *fits ≥ truth* share with a "
-        "large error there means the error comes from the fitness (mask noise, the model's "
-        "shape), not from the search: more evaluations would not remove it. Per sequence: "
-        "`tables/reference_comparison_by_sequence.csv`.",
-        "",
-    ]
-    if comp.empty:
-        return [*md, "_No frame of the results matches the references._", ""]
-    comp = comp.rename(
-        columns={
-            "mean_hold_error_mm": "hold_error_mm",
-            "beats_hold": "beats hold",
-            "mean_fitness_gap": "fitness gap",
-            "fits_as_well_as_truth": "fits ≥ truth",
-            "error_when_fitting_truth_mm": "error there (mm)",
-        }
-    )
-    order = {t: i for i, t in enumerate(st.order_algorithms(comp["treatment"]))}
-    comp = comp.sort_values(
-        ["layout", "budget", "treatment"],
-        key=lambda c: c.map(order) if c.name == "treatment" else c,
-    )
-    return [*md, markdown_table(comp), ""]
 
 
 def _concat(parts: list[pd.DataFrame]) -> pd.DataFrame:
