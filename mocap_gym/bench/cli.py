@@ -104,13 +104,24 @@ def significance(text: str) -> float:
     return value
 
 
+def subcommand(subparsers: Any, name: str, help: str, description: str) -> argparse.ArgumentParser:
+    """A sub-command parser whose ``--help`` shows each option's default."""
+    return subparsers.add_parser(
+        name,
+        help=help,
+        description=description,
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+
+
 # --------------------------------------------------------------------------------------------
 # run
 # --------------------------------------------------------------------------------------------
 def register_run(subparsers: Any) -> argparse.ArgumentParser:
     from mocap_gym.bench.executors import EXECUTORS
 
-    p = subparsers.add_parser(
+    p = subcommand(
+        subparsers,
         "run",
         help="run a grid (a preset or a TOML/YAML file) into a results folder",
         description=(
@@ -119,7 +130,6 @@ def register_run(subparsers: Any) -> argparse.ArgumentParser:
             "runs are skipped, so re-running an interrupted command continues it and re-running "
             "a finished grid does nothing."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     src = p.add_mutually_exclusive_group()
     src.add_argument("--preset", help="a shipped grid (see `list presets`): paper, quick, smoke")
@@ -258,7 +268,8 @@ def _n_failed(out: Path) -> int:
 # report
 # --------------------------------------------------------------------------------------------
 def register_report(subparsers: Any) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
+    p = subcommand(
+        subparsers,
         "report",
         help="write the statistics and figures of a results folder",
         description=(
@@ -267,7 +278,6 @@ def register_report(subparsers: Any) -> argparse.ArgumentParser:
             "Wilcoxon signed-rank tests for the paper's pairs, box plots, error along the "
             "sequence, error against budget and wall time. Prints the key tables."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("dir", type=Path, help="results folder written by `run`")
     p.add_argument(
@@ -423,7 +433,8 @@ def cmd_report(args: argparse.Namespace) -> int:
 # list
 # --------------------------------------------------------------------------------------------
 def register_list(subparsers: Any) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
+    p = subcommand(
+        subparsers,
         "list",
         help="show presets, optimizers and sequences",
         description="Show the shipped presets (with their sizes), the optimizers of the registry "

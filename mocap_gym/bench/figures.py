@@ -224,10 +224,10 @@ def _runs_on_grid(curves: pd.DataFrame, grid: np.ndarray, column: str) -> np.nda
     return np.vstack(out) if out else np.empty((0, grid.size))
 
 
-def fixed_budget(curves: pd.DataFrame, path: Path) -> Path:
-    """Fixed-budget view: the error of the best-so-far pose (mm) against evaluations spent
-    within the frame, median over every run (frame × seed × sequence) with the interquartile
-    band; one subplot per DOF, one line per algorithm (IOHprofiler name)."""
+def _anytime_panels(curves: pd.DataFrame, draw) -> tuple[plt.Figure, np.ndarray]:
+    """One subplot per DOF (log evaluations on x); per algorithm present there,
+    ``draw(ax, grid, values, color, label)`` with ``values`` (runs, grid points) the error (mm)
+    of each run's best-so-far pose on the evaluation ``grid``."""
     dims = sorted(curves["dimension"].unique())
     algorithms = sorted(curves["algorithm"].unique())
     colors = _colors(algorithms)
@@ -236,19 +236,28 @@ def fixed_budget(curves: pd.DataFrame, path: Path) -> Path:
     for ax, dim in zip(axes, dims, strict=False):
         for alg in algorithms:
             sub = curves[(curves["dimension"] == dim) & (curves["algorithm"] == alg)]
-            if sub.empty:
-                continue
-            values = _runs_on_grid(sub, grid, "error_mm")
-            keep = np.isfinite(values).any(axis=0)
-            if not keep.any():
-                continue
-            q = np.nanpercentile(values[:, keep], [25, 50, 75], axis=0)
-            ax.plot(grid[keep], q[1], color=colors[alg], lw=1.3, label=alg)
-            ax.fill_between(grid[keep], q[0], q[2], color=colors[alg], alpha=0.15, lw=0)
+            if not sub.empty:
+                draw(ax, grid, _runs_on_grid(sub, grid, "error_mm"), colors[alg], alg)
         ax.set_xscale("log")
         ax.set_title(f"{dim} DOF")
         ax.set_xlabel("evaluations in the frame")
         ax.grid(alpha=0.3)
+    return fig, axes
+
+
+def fixed_budget(curves: pd.DataFrame, path: Path) -> Path:
+    """Fixed-budget view: the error of the best-so-far pose (mm) against evaluations spent
+    within the frame, median over every run (frame × seed × sequence) with the interquartile
+    band; one subplot per DOF, one line per algorithm (IOHprofiler name)."""
+
+    def draw(ax, grid, values, color, label):
+        keep = np.isfinite(values).any(axis=0)
+        if keep.any():
+            q = np.nanpercentile(values[:, keep], [25, 50, 75], axis=0)
+            ax.plot(grid[keep], q[1], color=color, lw=1.3, label=label)
+            ax.fill_between(grid[keep], q[0], q[2], color=color, alpha=0.15, lw=0)
+
+    fig, axes = _anytime_panels(curves, draw)
     axes[0].set_ylabel("error of the best-so-far pose (mm)")
     _legend_outside(fig, axes)
     fig.suptitle("Fixed budget: median error (band: interquartile) over frames, seeds, sequences")
@@ -265,26 +274,17 @@ def ecdf_targets(
     targets = np.asarray(targets_mm, dtype=np.float64)
     if targets.ndim != 1 or targets.size == 0 or not np.isfinite(targets).all():
         raise ValueError(f"targets_mm must be finite numbers in mm, got {targets_mm!r}")
-    dims = sorted(curves["dimension"].unique())
-    algorithms = sorted(curves["algorithm"].unique())
-    colors = _colors(algorithms)
-    grid = _anytime_grid(curves)
-    fig, axes = _grid(len(dims), width=5.0, height=3.8)
-    for ax, dim in zip(axes, dims, strict=False):
-        for alg in algorithms:
-            sub = curves[(curves["dimension"] == dim) & (curves["algorithm"] == alg)]
-            values = _runs_on_grid(sub, grid, "error_mm") if not sub.empty else np.empty((0, 0))
-            values = values[np.isfinite(values).any(axis=1)] if values.size else values
-            if not values.size:
-                continue
+
+    def draw(ax, grid, values, color, label):
+        values = values[np.isfinite(values).any(axis=1)]
+        if values.size:
             ever = np.fmin.accumulate(np.where(np.isnan(values), np.inf, values), axis=1)
             share = (ever[:, None, :] <= targets[None, :, None]).mean(axis=(0, 1))
-            ax.step(grid, share, where="post", color=colors[alg], lw=1.3, label=alg)
-        ax.set_xscale("log")
+            ax.step(grid, share, where="post", color=color, lw=1.3, label=label)
+
+    fig, axes = _anytime_panels(curves, draw)
+    for ax in axes:
         ax.set_ylim(-0.02, 1.02)
-        ax.set_title(f"{dim} DOF")
-        ax.set_xlabel("evaluations in the frame")
-        ax.grid(alpha=0.3)
     axes[0].set_ylabel("share of (run, target) pairs reached")
     _legend_outside(fig, axes)
     listed = ", ".join(f"{t:g}" for t in targets)

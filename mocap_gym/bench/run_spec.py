@@ -131,11 +131,12 @@ class RunSpec:
 
     @property
     def hierarchical(self) -> bool:
-        return self.algorithm.startswith(HIER_PREFIX)
+        return Algorithm(self.algorithm).hierarchical
 
     @property
     def optimizer(self) -> str:
-        return self.algorithm[len(HIER_PREFIX) :] if self.hierarchical else self.algorithm
+        """The registry name given to the tracker (without the ``h-`` prefix)."""
+        return Algorithm(self.algorithm).optimizer
 
     def label(self) -> str:
         opts = "" if self.options == "{}" else self.options
