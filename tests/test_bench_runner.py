@@ -276,6 +276,10 @@ def test_cli_run_report_list(
     assert "## Reference floors" in printed
     md = (out / "report" / "report.md").read_text(encoding="utf-8")
     assert "## Reference floors" in md and "hold (no tracking)" in md
+    # the in-memory sequence keeps no exact silhouettes: its mask quality is n/a, not 1
+    assert "## Mask quality" in md
+    quality = pd.read_csv(out / "report" / "tables" / "mask_quality.csv")
+    assert len(quality) == 1 and quality.iloc[0, 2:].isna().all()
     assert bench_main(["list"]) == 0
     printed = capsys.readouterr().out
     assert "quick" in printed and "cmaes" in printed and "options:" in printed
