@@ -104,13 +104,24 @@ def significance(text: str) -> float:
     return value
 
 
+def subcommand(subparsers: Any, name: str, help: str, description: str) -> argparse.ArgumentParser:
+    """A sub-command parser whose ``--help`` shows each option's default."""
+    return subparsers.add_parser(
+        name,
+        help=help,
+        description=description,
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+
+
 # --------------------------------------------------------------------------------------------
 # run
 # --------------------------------------------------------------------------------------------
 def register_run(subparsers: Any) -> argparse.ArgumentParser:
     from mocap_gym.bench.executors import EXECUTORS
 
-    p = subparsers.add_parser(
+    p = subcommand(
+        subparsers,
         "run",
         help="run a grid (a preset or a TOML/YAML file) into a results folder",
         description=(
@@ -119,7 +130,6 @@ def register_run(subparsers: Any) -> argparse.ArgumentParser:
             "runs are skipped, so re-running an interrupted command continues it and re-running "
             "a finished grid does nothing."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     src = p.add_mutually_exclusive_group()
     src.add_argument("--preset", help="a shipped grid (see `list presets`): paper, quick, smoke")
@@ -258,7 +268,8 @@ def _n_failed(out: Path) -> int:
 # report
 # --------------------------------------------------------------------------------------------
 def register_report(subparsers: Any) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
+    p = subcommand(
+        subparsers,
         "report",
         help="write the statistics and figures of a results folder",
         description=(
@@ -267,7 +278,6 @@ def register_report(subparsers: Any) -> argparse.ArgumentParser:
             "Wilcoxon signed-rank tests for the paper's pairs, box plots, error along the "
             "sequence, error against budget and wall time. Prints the key tables."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("dir", type=Path, help="results folder written by `run`")
     p.add_argument(
@@ -279,7 +289,7 @@ def register_report(subparsers: Any) -> argparse.ArgumentParser:
         "--no-references",
         action="store_true",
         help="leave out the reference floors (the error of not tracking and the fitness of the "
-        "true pose), which load the grid's sequences",
+        "true pose) and the mask quality, which load the grid's sequences",
     )
     p.set_defaults(func=cmd_report)
     return p
@@ -311,18 +321,28 @@ def _key_sections(md: str, max_lines: int = 40) -> str:
 
 
 def _references(df, meta: dict):
-    """The reference floors of the results' (sequence, layout) pairs, or None (with a warning
-    on stderr) when the grid's sequences cannot be rebuilt here."""
+    """``(reference floors, mask quality)`` of the results' sequences (each None, with a
+    warning on stderr, when it cannot be computed here, e.g. the grid's sequences are gone)."""
     from mocap_gym.bench.grid import Grid
-    from mocap_gym.bench.reference import reference_table
+    from mocap_gym.bench.reference import mask_quality_table, reference_table
 
     try:
         grid = Grid.from_dict(meta["grid"])
         present = set(zip(df["sequence"], df["layout"].astype(str), strict=True))
         specs = [s for s in grid.runs() if (s.sequence, s.layout) in present]
-        return reference_table(specs, progress=True)
     except Exception as e:  # the report stands without them
-        print(f"warning: reference floors left out: {e}", file=sys.stderr)
+        print(f"warning: reference floors and mask quality left out: {e}", file=sys.stderr)
+        return None, None
+    refs = _or_warn("reference floors", lambda: reference_table(specs, progress=True))
+    return refs, _or_warn("mask quality", lambda: mask_quality_table(specs))
+
+
+def _or_warn(what: str, compute):
+    """``compute()``, or None with a warning on stderr if it fails (the report stands without)."""
+    try:
+        return compute()
+    except Exception as e:
+        print(f"warning: {what} left out: {e}", file=sys.stderr)
         return None
 
 
@@ -368,7 +388,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     grid = meta.get("grid")
     name = grid.get("name", "") if isinstance(grid, dict) else ""
     title = args.title or (f"mocap_gym benchmark: grid {name!r}" if name else "mocap_gym benchmark")
-    refs = None if args.no_references else _references(df, meta)
+    refs, quality = (None, None) if args.no_references else _references(df, meta)
     anytime = _anytime_logs(Path(args.dir))
     try:
         path = write_report(
@@ -379,6 +399,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             references=refs,
             left_out=stored.problems,
             anytime=anytime,
+            mask_quality=quality,
         )
     except (ValueError, OSError) as e:
         return _error(str(e))
@@ -412,7 +433,8 @@ def cmd_report(args: argparse.Namespace) -> int:
 # list
 # --------------------------------------------------------------------------------------------
 def register_list(subparsers: Any) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
+    p = subcommand(
+        subparsers,
         "list",
         help="show presets, optimizers and sequences",
         description="Show the shipped presets (with their sizes), the optimizers of the registry "
@@ -459,9 +481,9 @@ def cmd_list(args: argparse.Namespace) -> int:
                 f"  {name:14s} options: {', '.join(opts) if opts else ('any' if opts is None else 'none')}"
             )
     if what in (None, "sequences"):
-        from mocap_gym.bench import grid as grid_mod
+        from mocap_gym.datasets.resolver import suite_index
 
-        index = grid_mod._suite_index()
+        index = suite_index()
         print("sequences (a suite, suite/sequence, or package.module:function):")
         if not index:
             print("  (no suites: mocap_gym.datasets.suites is not available)")
