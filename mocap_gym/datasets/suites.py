@@ -151,7 +151,8 @@ def _recording_params(n: SequenceName) -> dict:
         "family_version": n.family.version,
         "recording_version": RECORDING_VERSION,
         "format_version": VERSION,
-        "variant": asdict(n.variant),
+        # a field left at its default is not named, so adding one keeps the older suites' keys
+        "variant": {k: v for k, v in asdict(n.variant).items() if k != "subject_faces" or v},
         "noise": n.noise.params(),
         "rig": "default",
     }
@@ -266,6 +267,7 @@ def _record(name, poses, desc, out: Path, *, progress: bool, renderer: Any) -> N
     record(
         poses, n.subject, rig, scene, seed=n.seed, out=out, fps=v.fps, name=n.canonical,
         images=v.images, background_frames=v.background_frames, renderer=renderer,
+        subject_faces=v.subject_faces,
         progress=progress, ideal_masks=n.noise.ideal, sensor=n.noise.sensor,
         background=n.noise.background_model(),
         metadata={

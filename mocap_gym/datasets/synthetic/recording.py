@@ -58,6 +58,7 @@ from mocap_gym.body.skeleton import check_full_poses
 from mocap_gym.datasets.formats.disk import DiskSequence, SequenceWriter, load_sequence
 from mocap_gym.datasets.synthetic.background import BackgroundModel
 from mocap_gym.datasets.synthetic.scene import Scene, make_scene, subject_vertex_colors
+from mocap_gym.datasets.synthetic.subject_mesh import decimate_subject
 from mocap_gym.rendering.scene_gl import SceneRenderer
 
 __all__ = [
@@ -192,6 +193,7 @@ def record(
     motion_blur: int = 1,
     supersample: int = 1,
     shadows: bool = True,
+    subject_faces: int | None = None,
     renderer: SceneRenderer | None = None,
     metadata: dict | None = None,
     overwrite: bool = False,
@@ -220,6 +222,9 @@ def record(
     ``motion_blur``         int             1          sub-frame exposures per frame (1 = none)
     ``supersample``         int             1          GL canvas scale (anti-aliasing)
     ``shadows``             bool            True       clutter shadow map and subject's shadow
+    ``subject_faces``       int | None      None       draw a decimated subject mesh of that many
+                                                       triangles (``subject_mesh``; its shadow
+                                                       and ground truth stay the full mesh's)
     ``renderer``            SceneRenderer   None       reuse one (same rig and scene) across calls
     ``metadata``            dict            {}         extra JSON fields (motion source, suite…)
     ``overwrite``           bool            False      replace an existing folder
@@ -254,6 +259,9 @@ def record(
         raise ValueError("renderer= was built for another scene or rig; pass the same ones")
     cams = [c.name for c in rig.cameras]
     colors = subject_vertex_colors(body.parts)
+    drawn = None  # the full mesh
+    if subject_faces is not None:
+        drawn = decimate_subject(subject, subject_faces)
     t0 = time.perf_counter()
     try:
         bg = renderer.render_background()
@@ -283,6 +291,8 @@ def record(
             "ideal_masks": "ideal_masks/{cam}/{t:06d}.png" if store_ideal else None,
             **(metadata or {}),
         }
+        if drawn is not None:  # (not named for the full mesh: older recordings' meta.json)
+            meta["subject_faces"] = len(drawn[1])
         with SequenceWriter(
             out, rig, fps=fps, name=name, subject=subject_name, images=images,
             metadata=meta, overwrite=overwrite,
@@ -292,7 +302,9 @@ def record(
                     _ideal_dir(w.partial, cam).mkdir(parents=True)
             verts = body.skin(poses)  # (T, P, 3): a few MB a frame at most; chunk if long
             for t in tqdm(range(T), desc=f"recording {w.name}", disable=not progress):
-                clean, visible = _frame(renderer, body, poses, verts, t, motion_blur, colors, bg)
+                clean, visible = _frame(
+                    renderer, body, poses, verts, t, motion_blur, colors, bg, drawn
+                )
                 rng = np.random.default_rng([int(seed), _STREAM_FRAME, t])
                 img = sensor.expose(clean, rng)
                 if ideal_masks:
@@ -327,9 +339,16 @@ def _bg_params(model: BackgroundModel) -> dict:
     return {f.name: getattr(model, f.name) for f in dataclasses.fields(model)}
 
 
-def _frame(renderer, body, poses, verts, t, motion_blur, colors, bg):
-    """Clean image (V, H, W, 3) uint8 and the exact visible silhouette (V, H, W) of frame t."""
-    faces = body.faces
+def _frame(renderer, body, poses, verts, t, motion_blur, colors, bg, drawn=None):
+    """Clean image (V, H, W, 3) uint8 and the exact visible silhouette (V, H, W) of frame t.
+
+    ``drawn``: None (draw the full mesh) or (vertex index (P,), faces (F, 3)) of a decimated
+    one; the subject's shadow is cast by the full mesh either way.
+    """
+    faces, index = body.faces, slice(None)
+    if drawn is not None:
+        index, faces = drawn
+        colors = colors[index]
     if motion_blur > 1 and t > 0:
         # sub-frame poses over the interval (t-1, t]; linear in the pose vector (small steps)
         a = (np.arange(1, motion_blur + 1) / motion_blur)[:, None]
@@ -339,7 +358,7 @@ def _frame(renderer, body, poses, verts, t, motion_blur, colors, bg):
     acc = None
     visible = None
     for k, v in enumerate(sub):
-        subj = renderer.render_subject(v, faces, colors)
+        subj = renderer.render_subject(v[index], faces, colors)
         back = bg.rgb.astype(np.float32)
         if renderer.shadows:
             s = renderer.shadow(v, body.parts) * bg.floor
