@@ -36,6 +36,11 @@ v1 small   10           320x240   60     png     ``builtin-v1`` / ``cmu-v1`` onl
 v1 full    120          640x480   60     jpg     ``builtin-v1`` / ``cmu-v1`` only
 =========  ===========  ========  =====  ======  =============================================
 
+The small variant draws the recorded subject with an 8,000-triangle decimated copy of its mesh
+(``Variant.subject_faces``; :mod:`~mocap_gym.datasets.synthetic.subject_mesh`, ``docs/format.md``):
+at 192x144 its silhouettes are within 0.995 mean IoU of the full mesh's, for about half the GL
+time. The other variants draw the full mesh.
+
 **Windows** (version 2). Each sequence is the stretch of its clip where the action happens: the
 window of maximal joint motion energy (mean squared speed of the subject's 15 virtual joints,
 root translation included), S1 first, then S2 and S3 each at least half a window away from the

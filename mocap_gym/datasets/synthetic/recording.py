@@ -13,7 +13,9 @@ sequence a tracker consumes, the way a real studio does:
    the scene: the GL depth test lets clutter in front occlude it. Its cast shadow (its vertices
    projected onto the floor along the main light, per-part hulls, a soft penumbra) darkens the
    floor towards the floor's look without the main light. The subject's pixels are pasted over
-   the shadowed empty scene.
+   the shadowed empty scene. ``subject_faces`` draws a decimated copy of the mesh instead
+   (:mod:`~mocap_gym.datasets.synthetic.subject_mesh`: small images); the shadow and the
+   ground truth stay the full mesh's.
 3. **Sensor.** Per-pixel Gaussian noise (``noise_std`` grey levels) and a per-frame, per-camera
    gain flicker (``flicker_std``); optional motion blur (``motion_blur`` sub-frame exposures
    averaged over the interval before each frame; 1 = none, the default).
