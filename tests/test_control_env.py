@@ -123,11 +123,12 @@ def test_make_vec(toy_sequence, env_id, mode):
         venv.close()
 
 
-def test_under_aided_the_sigma_knob_acts_on_the_carried_sigma(toy_sequence):
+def test_with_carry_the_sigma_knob_acts_on_the_carried_sigma(toy_sequence):
     """``carry``: the next frame's CMA-ES starts from the step size the agent left it with."""
-    env = ControlEnv(
-        toy_sequence, optimizer="cmaes", budget=40, episode="sequence", protocol="aided"
-    )
+    from mocap_gym.problem import get_protocol
+
+    carry = get_protocol("fair").replace(name="fair+carry", carry="all")
+    env = ControlEnv(toy_sequence, optimizer="cmaes", budget=40, episode="sequence", protocol=carry)
     env.reset(seed=0)
     frame = env.problem.frame
     while env.problem.frame == frame:

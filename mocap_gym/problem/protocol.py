@@ -48,8 +48,8 @@ The named protocols (:data:`PROTOCOLS`, :func:`get_protocol`):
     start-pose elitism for holistic and hierarchical strategies, paid for within the budget.
     The spread comes from a sweep on the procedural suite (``docs/protocols.md``).
 ``aided``
-    ``fair`` plus the tracking aids of :mod:`mocap_gym.problem.aids` (state carried between
-    frames, motion prediction, adaptive step budgets).
+    ``fair`` plus the tracking aid that helped every algorithm on the procedural suite: motion
+    prediction of the root translation (see :data:`AIDED`).
 """
 
 from __future__ import annotations
@@ -445,12 +445,18 @@ FAIR = Protocol(
     rules={"default": SearchRules(init="gaussian", spread=FAIR_SPREAD, estimate="best")},
 )
 
+#: ``fair`` plus the tracking aid that helped every algorithm of the ablation on the procedural
+#: suite (``docs/protocols.md``): the start pose of frame t is the last estimate plus half the
+#: root translation's velocity fitted over the last 4 estimates. Carrying optimizer state over
+#: and the adaptive hierarchy split made most algorithms worse there, so ``aided`` leaves them off.
 AIDED = FAIR.replace(
     name="aided",
-    description="fair plus tracking aids: state carried between frames (every optimizer that can "
-    "warm-start), adaptive hierarchical budgets",
-    carry="all",
-    split="adaptive",
+    description="fair plus motion prediction: each frame starts at the last estimate plus half "
+    "the root translation's velocity fitted over the last 4 estimates (the aid that helped every "
+    "algorithm on the procedural suite; state carry-over and the adaptive split did not)",
+    prediction="root",
+    prediction_damping=0.5,
+    prediction_window=4,
 )
 
 PROTOCOLS: Mapping[str, Protocol] = MappingProxyType(
