@@ -22,7 +22,8 @@ model and docs/rendering.md for measurements):
   pyrender's ``IntrinsicsCamera`` puts them at +0.5, so it receives ``cx + 0.5, cy + 0.5``.
 * **Axes.** OpenCV's camera looks along +z with y down; OpenGL's along -z with y up: the camera
   node's pose is ``[Rᵀ·diag(1, -1, -1) | -Rᵀ T]`` (camera to world).
-* **Skew.** ``IntrinsicsCamera`` has none; :class:`_SkewIntrinsicsCamera` adds the term
+* **Skew.** ``IntrinsicsCamera`` has none; the class of
+  :func:`~mocap_gym.rendering.gl_camera.skew_camera_class` adds the term
   ``P[0, 1] = -2·fx·alpha_c / width`` to its projection matrix, which makes
   ``u = fx·(x + alpha_c·y) + cx`` exact.
 * **Lens distortion** (``distortion="geometry"``, the default). A rasteriser draws straight
@@ -45,8 +46,8 @@ model and docs/rendering.md for measurements):
   the near plane (``z <= znear``) are left undistorted: GL clips them there as before, so a
   triangle crossing the near plane is exact only at its vertices in front of it. The polynomial
   lens model folds back on itself far outside the field of view; beyond a radius just outside
-  the image (``_View.r_lim``, where it is still one-to-one) a vertex is placed along its ray's
-  distorted direction, scaled radially (continuous, monotonic, and outside the image), so
+  the image (``CameraView.r_lim``, where it is still one-to-one) a vertex is placed along its
+  ray's distorted direction, scaled radially (continuous, monotonic, and outside the image), so
   geometry far outside the view cannot fold into it. ``supersample=s`` (odd) draws the canvas at
   s-times the resolution; masks and depth take the sample at each pixel centre (identical to
   s=1), colour is area-averaged (anti-aliasing on top of the 4x multisampling).
@@ -71,7 +72,6 @@ the context goes with its last user.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import cv2
@@ -79,7 +79,8 @@ import numpy as np
 
 from mocap_gym.body.mesh import BodyModel
 from mocap_gym.body.skeleton import N_JOINTS, check_full_poses
-from mocap_gym.cameras.camera import Camera, distort_project
+from mocap_gym.rendering._camera_view import CameraView, distortion_radius
+from mocap_gym.rendering._hull_subdivision import MAX_LEVEL, Hull, subdivide, unique_edges
 from mocap_gym.rendering.base import SilhouetteRenderer
 from mocap_gym.rendering.gl import (
     SharedContextUser,
@@ -100,6 +101,12 @@ _CV_TO_GL = CV_TO_GL
 _look_along = look_along
 _pinhole_coords = pinhole_coords
 _skew_camera_class = skew_camera_class
+# ... and the view and hull helpers now in _camera_view and _hull_subdivision.
+_View = CameraView
+_distortion_radius = distortion_radius
+_edges = unique_edges
+_subdivide = subdivide
+_Hull = Hull
 
 __all__ = ["PyrenderRenderer"]
 
@@ -112,166 +119,6 @@ _SKIN_CHUNK = 64  # poses skinned at once (13k vertices each)
 DISTORTIONS = ("geometry", "warp")
 #: Default bound on the projected edge length (px) of the hulls drawn through distorted cameras.
 MAX_EDGE_PX = 8.0
-#: Finest subdivision level of a hull (each level halves the edge bound).
-MAX_LEVEL = 6
-
-
-@dataclass
-class _View:
-    """One camera as drawn: a pinhole on the shared canvas, and how to map it to the image."""
-
-    camera: Camera
-    node: Any  # pyrender camera node
-    # distortion="warp": cv2.remap maps in fixed point (CV_16SC2 + CV_16UC1), nearest neighbour;
-    # None where the canvas is the image itself (at scale s: see to_image).
-    map1: np.ndarray | None
-    map2: np.ndarray | None
-    scale: int = 1
-    # distortion="geometry" on a camera with kc != 0: vertices are pre-distorted, exactly up to
-    # the normalised radius r_lim (just outside the image), radially extended beyond it.
-    predistort: bool = False
-    r_lim: float = math.inf
-
-    def to_image(self, canvas: np.ndarray, area: bool = False) -> np.ndarray:
-        """Canvas (Hc, Wc[, C]) → image (H, W[, C]), same dtype.
-
-        ``area``: average each pixel's s x s block (colour) rather than take its centre sample.
-        """
-        H, W, s = self.camera.height, self.camera.width, self.scale
-        if self.map1 is not None:
-            return cv2.remap(
-                canvas, self.map1, self.map2, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT
-            )
-        if s == 1:
-            return canvas[:H, :W]
-        if area:
-            return cv2.resize(canvas[: H * s, : W * s], (W, H), interpolation=cv2.INTER_AREA)
-        return np.ascontiguousarray(canvas[s // 2 : H * s : s, s // 2 : W * s : s])
-
-    def predistorted(self, points: np.ndarray, znear: float) -> tuple[np.ndarray, np.ndarray]:
-        """World points (M, 3) mm → where to draw them (M, 3) world mm, and their pixels (M, 2).
-
-        A point at camera coordinates ``(x, y, z)``, ``z > znear``, is moved to ``(xd·z, yd·z, z)``
-        with ``(xd, yd)`` the distorted ``(x/z, y/z)``: the pinhole projection of the result is
-        the camera model's projection of the point. Points at ``z <= znear`` stay where they are
-        (GL clips them); their pixels are ``nan``.
-        """
-        c = self.camera
-        xc = points @ c.R.T + c.T
-        z = xc[:, 2]
-        front = z > znear
-        zs = np.where(front, z, 1.0)
-        x, y = xc[:, 0] / zs, xc[:, 1] / zs
-        r = np.hypot(x, y)
-        with np.errstate(divide="ignore"):
-            shrink = np.where(r > self.r_lim, self.r_lim / r, 1.0)
-        xd, yd = distort_project(
-            x * shrink, y * shrink, np.ones_like(x), np.ones(2), np.zeros(2), np.asarray(0.0), c.kc
-        )
-        xd, yd = xd / shrink, yd / shrink
-        moved = np.where(front[:, None], np.stack([xd * zs, yd * zs, z], axis=1), xc)
-        u = c.fc[0] * (xd + c.alpha_c * yd) + c.cc[0]
-        v = c.fc[1] * yd + c.cc[1]
-        uv = np.where(front[:, None], np.stack([u, v], axis=1), np.nan)
-        return (moved - c.T) @ c.R, uv
-
-
-def _distortion_radius(cam: Camera, uv: tuple[np.ndarray, np.ndarray]) -> float:
-    """A normalised radius just outside the image up to which the lens model is one-to-one.
-
-    ``uv``: the pinhole coordinates of the image's pixel centres (:func:`_pinhole_coords`). The
-    circle of that radius must map outside the image (pixel centres), and the radial factor
-    ``r·(1 + k1 r² + k2 r⁴ + k3 r⁶)`` must increase up to it.
-    """
-    u, v = uv
-    y = (v - cam.cc[1]) / cam.fc[1]
-    x = (u - cam.cc[0]) / cam.fc[0] - cam.alpha_c * y
-    r_img = float(np.hypot(x, y).max())
-    k1, k2, _, _, k3 = cam.kc
-    theta = np.linspace(0.0, 2.0 * np.pi, 1441)
-    for factor in (1.25, 1.1, 1.02):
-        r = r_img * factor
-        rr = np.linspace(0.0, r, 2001) ** 2
-        if (1.0 + rr * (3.0 * k1 + rr * (5.0 * k2 + rr * 7.0 * k3))).min() <= 0.0:
-            continue
-        ud, vd = distort_project(
-            r * np.cos(theta), r * np.sin(theta), np.ones_like(theta), cam.fc, cam.cc,
-            np.asarray(cam.alpha_c), cam.kc,
-        )  # fmt: skip
-        eps = 1e-3
-        out = (ud < -eps) | (ud > cam.width - 1 + eps) | (vd < -eps) | (vd > cam.height - 1 + eps)
-        if out.all():
-            return r
-    raise ValueError(
-        f"camera {cam.name!r}: the lens distortion kc={cam.kc.tolist()} folds over just outside "
-        f"the image (normalised radius {r_img:.3g}); the model is not a real lens's"
-    )
-
-
-def _edges(faces: np.ndarray) -> np.ndarray:
-    """Unique undirected edges (E, 2) of triangles (F, 3)."""
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    return np.unique(np.sort(e, axis=1), axis=0)
-
-
-def _subdivide(
-    points: np.ndarray, faces: np.ndarray, max_len: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Split every edge longer than ``max_len`` at its midpoint until none is (same surface).
-
-    Conforming: a split edge is split in both its triangles, which become 2, 3 or 4 triangles
-    (1, 2 or 3 split edges), so there are no T-junctions (no cracks). Winding is kept.
-    """
-    P = np.asarray(points, dtype=np.float64)
-    F = np.asarray(faces, dtype=np.int64)
-    for _ in range(64):
-        key = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2), axis=2).reshape(-1, 2)
-        uniq, inv = np.unique(key, axis=0, return_inverse=True)
-        long = np.linalg.norm(P[uniq[:, 0]] - P[uniq[:, 1]], axis=1) > max_len
-        if not long.any():
-            return P, F
-        mid = np.full(len(uniq), -1, dtype=np.int64)
-        mid[long] = len(P) + np.arange(int(long.sum()))
-        P = np.concatenate([P, 0.5 * (P[uniq[long, 0]] + P[uniq[long, 1]])])
-        M = mid[inv.reshape(-1)].reshape(-1, 3)  # midpoint of edge k = (v_k, v_k+1), or -1
-        split = M >= 0
-        count = split.sum(axis=1)
-        # rotate each face so that one split edge is edge 0, or the one unsplit edge is edge 2
-        shift = np.zeros(len(F), dtype=np.int64)
-        shift[count == 1] = np.argmax(split[count == 1], axis=1)
-        shift[count == 2] = (np.argmin(split[count == 2], axis=1) + 1) % 3
-        idx = (shift[:, None] + np.arange(3)) % 3
-        F, M = np.take_along_axis(F, idx, axis=1), np.take_along_axis(M, idx, axis=1)
-        a, b, c = F.T
-        m0, m1, m2 = M.T
-        new = [F[count == 0]]
-        s = count == 1
-        new += [np.stack([a, m0, c], 1)[s], np.stack([m0, b, c], 1)[s]]
-        s = count == 2
-        short = np.linalg.norm(P[a] - P[np.maximum(m1, 0)], axis=1) <= np.linalg.norm(
-            P[np.maximum(m0, 0)] - P[c], axis=1
-        )
-        t = s & short  # the quad a, m0, m1, c cut along a-m1, else along m0-c
-        new += [
-            np.stack([m0, b, m1], 1)[s],
-            np.stack([a, m0, m1], 1)[t],
-            np.stack([a, m1, c], 1)[t],
-        ]
-        t = s & ~short
-        new += [np.stack([a, m0, c], 1)[t], np.stack([m0, m1, c], 1)[t]]
-        s = count == 3
-        new += [np.stack(f, 1)[s] for f in ((a, m0, m2), (m0, b, m1), (m2, m1, c), (m0, m1, m2))]
-        F = np.concatenate(new)
-    raise RuntimeError("hull subdivision did not converge")  # pragma: no cover
-
-
-@dataclass
-class _Hull:
-    """One tracking-model part at one subdivision level, in rest-pose world coordinates."""
-
-    points: np.ndarray  # (P, 3) mm
-    faces: np.ndarray  # (F, 3)
-    edges: np.ndarray  # (E, 2)
 
 
 class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
@@ -365,7 +212,7 @@ class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
         # --- scene: cameras, light, body
         self._scene = pyrender.Scene(bg_color=(0.0, 0.0, 0.0, 0.0), ambient_light=(ambient,) * 3)
         skew_cls = skew_camera_class()
-        self._views: list[_View] = []
+        self._views: list[CameraView] = []
         for c, uv, (px, py) in zip(rig.cameras, coords, pads, strict=True):
             cx, cy = c.cc[0] + px, c.cc[1] + py  # pinhole principal point on the canvas
             gl_cam = skew_cls(
@@ -393,9 +240,9 @@ class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
                 m1, m2 = cv2.convertMaps(
                     mu.astype(np.float32), mv.astype(np.float32), cv2.CV_16SC2, nninterpolation=True
                 )
-            view = _View(c, node, m1, m2, scale=s)
+            view = CameraView(c, node, m1, m2, scale=s)
             if not warp and uv is not None:
-                view.predistort, view.r_lim = True, _distortion_radius(c, uv)
+                view.predistort, view.r_lim = True, distortion_radius(c, uv)
             self._views.append(view)
         self._scene.add(
             pyrender.DirectionalLight(color=np.ones(3), intensity=float(light)),
@@ -413,7 +260,7 @@ class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
             pm = body.parts_model
             faces = [np.asarray(f, dtype=np.int64) for f in pm.faces]
             # level 0: the hulls as they are (pinhole cameras); 1..MAX_LEVEL for distorted ones
-            self._hulls = [[_Hull(np.asarray(p, np.float64), f, _edges(f))]
+            self._hulls = [[Hull(np.asarray(p, np.float64), f, unique_edges(f))]
                            for p, f in zip(pm.points, faces, strict=True)]  # fmt: skip
             self._hull_edge_mm = self._first_edge_mm()
         else:
@@ -438,15 +285,13 @@ class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
         depth = min(max(float(np.linalg.norm(c.center)) - 1500.0, 300.0) for c in cams)
         return self.max_edge_px * depth / max(float(c.fc.max()) for c in cams)
 
-    def _hull(self, j: int, level: int) -> _Hull:
+    def _hull(self, j: int, level: int) -> Hull:
         """Part ``j`` at subdivision ``level`` (computed once, from the level above)."""
         levels = self._hulls[j]
         while len(levels) <= level:
             k = len(levels)
-            p, f = _subdivide(
-                levels[-1].points, levels[-1].faces, self._hull_edge_mm / 2 ** (k - 1)
-            )
-            levels.append(_Hull(p, f, _edges(f)))
+            p, f = subdivide(levels[-1].points, levels[-1].faces, self._hull_edge_mm / 2 ** (k - 1))
+            levels.append(Hull(p, f, unique_edges(f)))
         return levels[level]
 
     def _posed_hulls(self, rot: np.ndarray, pos: np.ndarray, levels: list[int]):
@@ -464,7 +309,7 @@ class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
             n_edges += len(h.edges)
         return np.concatenate(pts), np.concatenate(faces), np.concatenate(edges), np.array(first)
 
-    def _too_long(self, uv: np.ndarray, edges: np.ndarray, first: np.ndarray, view: _View):
+    def _too_long(self, uv: np.ndarray, edges: np.ndarray, first: np.ndarray, view: CameraView):
         """Per part (bool): has it a projected edge longer than ``max_edge_px`` that can reach
         the image? (Edges with an end at or behind the near plane do not count: nan pixels.)"""
         a = uv[edges[:, 0]]
