@@ -65,7 +65,7 @@ from numba import njit  # noqa: E402
 from mocap_gym.body._kernels import _fk, fk_kernel  # noqa: E402, F401 - fk_kernel re-exported
 from mocap_gym.cameras._kernels import distort_normalised  # noqa: E402
 
-#: ``upto`` stages of :func:`counts_kernel`, for the benchmark's breakdown.
+#: ``upto`` stages of :func:`parts_kernel`, for the benchmark's breakdown.
 STAGE_FK, STAGE_PROJECT, STAGE_RASTER, STAGE_ALL = 1, 2, 3, 4
 
 
@@ -397,17 +397,19 @@ def _scratch(nj, height, max_p, max_f, max_e):
 
 
 @njit(cache=True, nogil=True)
-def counts_kernel(
+def parts_kernel(
     poses, frames, offsets, parents, rest,
     R, T, fc, cc, alpha, kc, width, height, near,
     points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
     he_origin, he_dest, he_rot, he_tface, vert_he, start_cache, max_p, max_f, max_e,
-    prefix, out, upto,
+    prefix, out, masks, paint, upto,
 ):  # fmt: skip
     """out (N, V, 2) int64 <- |M|, |M ∧ F| of poses (N, 51) against prefix (V, H, W + 1).
 
-    ``upto`` < 4 stops after a stage (1 FK, 2 + posing and contour projection, 3 + edge
-    scan conversion) for timing; ``out`` is then zero.
+    With ``paint`` the spans are also drawn into ``masks`` (N, V, H, W) bool, zeroed by the
+    caller (any 4-d bool array when not painting). ``upto`` < 4 stops after a stage (1 FK,
+    2 + posing and contour projection, 3 + edge scan conversion) for timing; ``out`` is then
+    zero.
     """
     nj = frames.shape[0]
     nv = R.shape[0]
@@ -431,37 +433,12 @@ def counts_kernel(
                 for r in range(row0, row1 + 1):
                     bc[r] = 0
                 continue
+            if paint:
+                mv = masks[n, v]
+                for r in range(row0, row1 + 1):
+                    for k in range(bc[r]):
+                        key = bs[r * nj + k]
+                        mv[r, key >> 16 : (key & 0xFFFF) + 1] = True
             area, overlap = _reduce_rows(bs, bc, nj, row0, row1, prefix[v])
             out[n, v, 0] = area
             out[n, v, 1] = overlap
-
-
-@njit(cache=True, nogil=True)
-def render_kernel(
-    poses, frames, offsets, parents, rest,
-    R, T, fc, cc, alpha, kc, width, height, near,
-    points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
-    he_origin, he_dest, he_rot, he_tface, vert_he, start_cache, max_p, max_f, max_e,
-    masks,
-):  # fmt: skip
-    """masks (N, V, H, W) bool, zeroed by the caller <- the spans of :func:`counts_kernel`."""
-    nj = frames.shape[0]
-    nv = R.shape[0]
-    (rot, pos, m, loc, A, b, t, front, cidx, pu, pv, xlr, bs, bc) = _scratch(
-        nj, height, max_p, max_f, max_e
-    )
-    for n in range(poses.shape[0]):
-        _fk(poses[n], frames, offsets, parents, rot, pos, m, loc)
-        for v in range(nv):
-            row0, row1 = _camera_buckets(
-                rot, pos, rest, R[v], T[v], fc[v], cc[v], alpha[v], kc[v], width, height, near,
-                points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
-                he_origin, he_dest, he_rot, he_tface, vert_he, start_cache[v],
-                A, b, t, front, cidx, pu, pv, xlr, bs, bc, 4,
-            )  # fmt: skip
-            mv = masks[n, v]
-            for r in range(row0, row1 + 1):
-                for k in range(bc[r]):
-                    key = bs[r * nj + k]
-                    mv[r, key >> 16 : (key & 0xFFFF) + 1] = True
-                bc[r] = 0

@@ -116,6 +116,7 @@ class FastRenderer(SilhouetteRenderer):
             raise ValueError(f"near must be a positive distance in mm, got {near}")
         self.tolerance_mm = float(tolerance_mm)
         self.near = float(near)
+        self._no_fg: np.ndarray | None = None  # zero prefix sums, for render()
         n_cams, self.height, self.width = self.image_shape
         sk = body.skeleton
         self._frames = np.ascontiguousarray(sk.frames, dtype=np.float64)
@@ -142,7 +143,6 @@ class FastRenderer(SilhouetteRenderer):
                 mesh_edges(mesh.faces),
             )  # fmt: skip
             self._centres = np.ascontiguousarray(rig.centers, dtype=np.float64)
-            self._no_fg: np.ndarray | None = None  # zero prefix sums, for render()
             return
         # planes as separate contiguous arrays (vectorised side tests); half-edge helpers:
         # destination, rotation about the origin (next of twin) and the twin's face
@@ -180,25 +180,26 @@ class FastRenderer(SilhouetteRenderer):
             )
 
     # ------------------------------------------------------------------ interface
-    def _skinned(self, poses, prefix, out, masks, paint: bool, upto: int) -> None:
-        SK.skinned_kernel(
-            poses, self._frames, self._offsets, self._parents, self._rest, *self._cam,
-            self._centres, self.width, self.height, self.near, *self._mesh, prefix, out, masks,
-            paint, upto,
-        )  # fmt: skip
+    def _kernel(self, poses, prefix, out, masks, paint: bool, upto: int) -> None:
+        """One compiled call: counts into ``out``, and with ``paint`` masks into ``masks``."""
+        if self.geometry == "skinned":
+            SK.skinned_kernel(
+                poses, self._frames, self._offsets, self._parents, self._rest, *self._cam,
+                self._centres, self.width, self.height, self.near, *self._mesh, prefix, out,
+                masks, paint, upto,
+            )  # fmt: skip
+        else:
+            K.parts_kernel(*self._args(poses), prefix, out, masks, paint, upto)
 
     def render(self, full_poses: np.ndarray) -> np.ndarray:
         """Silhouettes (N, V, H, W) bool of full poses (N, 51) (mm, radians)."""
         poses = check_full_poses(full_poses)
         masks = np.zeros((len(poses), *self.image_shape), dtype=np.bool_)
-        if self.geometry == "skinned":
-            if self._no_fg is None:
-                v, h, w = self.image_shape
-                self._no_fg = np.zeros((v, h, w + 1), dtype=np.int32)
-            out = np.empty((len(poses), self.image_shape[0], 2), dtype=np.int64)
-            self._skinned(poses, self._no_fg, out, masks, True, SK.STAGE_ALL)
-            return masks
-        K.render_kernel(*self._args(poses), masks)
+        if self._no_fg is None:
+            v, h, w = self.image_shape
+            self._no_fg = np.zeros((v, h, w + 1), dtype=np.int32)
+        out = np.empty((len(poses), self.image_shape[0], 2), dtype=np.int64)
+        self._kernel(poses, self._no_fg, out, masks, True, K.STAGE_ALL)
         return masks
 
     def counts(
@@ -208,10 +209,7 @@ class FastRenderer(SilhouetteRenderer):
         poses = check_full_poses(full_poses)
         self._check_fg(fg)
         out = np.empty((len(poses), self.image_shape[0], 2), dtype=np.int64)
-        if self.geometry == "skinned":
-            self._skinned(poses, fg.row_prefix, out, np.zeros((1, 1, 1, 1), bool), False, _upto)
-            return out
-        K.counts_kernel(*self._args(poses), fg.row_prefix, out, _upto)
+        self._kernel(poses, fg.row_prefix, out, np.zeros((1, 1, 1, 1), bool), False, _upto)
         return out
 
     def forward(self, full_poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
