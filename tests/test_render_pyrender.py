@@ -17,7 +17,6 @@ import os
 import numpy as np
 import pytest
 
-from mocap_gym.body.layouts import get_layout
 from mocap_gym.body.mesh import load_body
 from mocap_gym.cameras import CameraRig, default_rig
 from mocap_gym.rendering import gl
@@ -39,24 +38,15 @@ def _require_gl() -> None:
 
 _require_gl()
 
+from mocap_gym.rendering.fidelity import fidelity_poses  # noqa: E402
 from mocap_gym.rendering.pyrender_backend import PyrenderRenderer  # noqa: E402
 
 # ---------------------------------------------------------------- helpers and fixtures
 
 
-def random_poses(body, n: int, seed: int, noise: float = 0.5) -> np.ndarray:
-    """The rest pose plus n-1 poses with uniform ±noise rad on the 39-DOF layout's rotations."""
-    layout = get_layout("39")
-    rest = body.rest_pose()
-    x = np.tile(layout.from_full(rest), (n, 1))
-    rot = np.array([axis[0] == "r" for _, axis in layout.dofs])
-    rng = np.random.default_rng(seed)
-    x[1:, rot] += rng.uniform(-noise, noise, (n - 1, int(rot.sum())))
-    return layout.to_full(x, base=rest)
-
-
 def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """IoU over the last two axes of two bool arrays."""
+    """IoU over the last two axes of two bool arrays; 0 where both are empty (stricter than
+    :func:`mocap_gym.rendering.fidelity.iou`: two empty renders must not pass as equal)."""
     inter = (a & b).sum(axis=(-2, -1))
     union = (a | b).sum(axis=(-2, -1))
     return inter / np.maximum(union, 1)
@@ -113,7 +103,7 @@ def rig():
 
 @pytest.fixture(scope="module")
 def poses(body):
-    return random_poses(body, 12, seed=2)
+    return fidelity_poses(body, 12, seed=2)
 
 
 @pytest.fixture(scope="module")

@@ -49,23 +49,21 @@ JOINT_CUBES: dict[str, str] = {
     "RAnkle": "joint-r-ankle",
 }
 
+#: HumanEva virtual limb joint → the skeleton joint it rides on (rest position: that joint's
+#: cube in :data:`JOINT_CUBES`).
+_LIMB_MARKERS = {
+    "l_shoulder": "LShoulder", "l_elbow": "LElbow", "l_wrist": "LWrist",
+    "r_shoulder": "RShoulder", "r_elbow": "RElbow", "r_wrist": "RWrist",
+    "l_hip": "LHip", "l_knee": "LKnee", "l_ankle": "LAnkle",
+    "r_hip": "RHip", "r_knee": "RKnee", "r_ankle": "RAnkle",
+}  # fmt: skip
+
 #: HumanEva virtual joint → (part it rides on, joint cubes whose mean is its rest position).
 MARKER_DEFS: dict[str, tuple[str, tuple[str, ...]]] = {
     "pelvis": ("Root", ("joint-pelvis",)),
     "thorax": ("UpperSpine", ("joint-neck",)),
     "head": ("Neck", ("joint-head", "joint-head-2")),
-    "l_shoulder": ("LShoulder", ("joint-l-shoulder",)),
-    "l_elbow": ("LElbow", ("joint-l-elbow",)),
-    "l_wrist": ("LWrist", ("joint-l-hand",)),
-    "r_shoulder": ("RShoulder", ("joint-r-shoulder",)),
-    "r_elbow": ("RElbow", ("joint-r-elbow",)),
-    "r_wrist": ("RWrist", ("joint-r-hand",)),
-    "l_hip": ("LHip", ("joint-l-upper-leg",)),
-    "l_knee": ("LKnee", ("joint-l-knee",)),
-    "l_ankle": ("LAnkle", ("joint-l-ankle",)),
-    "r_hip": ("RHip", ("joint-r-upper-leg",)),
-    "r_knee": ("RKnee", ("joint-r-knee",)),
-    "r_ankle": ("RAnkle", ("joint-r-ankle",)),
+    **{m: (j, (JOINT_CUBES[j],)) for m, j in _LIMB_MARKERS.items()},
 }
 assert tuple(MARKER_DEFS) == MARKERS
 

@@ -416,6 +416,15 @@ class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
         r.viewport_width, r.viewport_height = self.canvas_size
         return r
 
+    def _draws(self, poses: np.ndarray, normals: bool):
+        """Yield ``(n, v, view)`` with the scene set to draw pose ``n`` through camera ``v``
+        (body node and main camera; hold render_lock)."""
+        for n, meshes in enumerate(self._meshes(poses, normals)):
+            for v, view in enumerate(self._views):
+                self._show(meshes[v])
+                self._scene.main_camera_node = view.node
+                yield n, v, view
+
     # ------------------------------------------------------------------ public API
     def render(self, full_poses: np.ndarray) -> np.ndarray:
         """Exact silhouettes (N, V, H, W) bool of full poses (N, 51) (mm, radians)."""
@@ -426,13 +435,10 @@ class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
         flags = self._pyrender.RenderFlags.SEG
         with render_lock:
             r = self._offscreen()
-            for n, meshes in enumerate(self._meshes(poses, normals=False)):
-                for v, view in enumerate(self._views):
-                    self._show(meshes[v])
-                    seg = {node: (255, 255, 255) for node in self._body_nodes}
-                    self._scene.main_camera_node = view.node
-                    color, _ = r.render(self._scene, flags=flags, seg_node_map=seg)
-                    out[n, v] = view.to_image(np.ascontiguousarray(color[..., 0])) != 0
+            for n, v, view in self._draws(poses, normals=False):
+                seg = {node: (255, 255, 255) for node in self._body_nodes}
+                color, _ = r.render(self._scene, flags=flags, seg_node_map=seg)
+                out[n, v] = view.to_image(np.ascontiguousarray(color[..., 0])) != 0
         return out
 
     def render_color(self, full_poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -451,13 +457,10 @@ class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
         flags = self._pyrender.RenderFlags.NONE
         with render_lock:
             r = self._offscreen()
-            for n, meshes in enumerate(self._meshes(poses, normals=True)):
-                for v, view in enumerate(self._views):
-                    self._show(meshes[v])
-                    self._scene.main_camera_node = view.node
-                    color, z = r.render(self._scene, flags=flags)
-                    rgb[n, v] = view.to_image(np.ascontiguousarray(color[..., :3]), area=True)
-                    depth[n, v] = view.to_image(np.ascontiguousarray(z, dtype=np.float32))
+            for n, v, view in self._draws(poses, normals=True):
+                color, z = r.render(self._scene, flags=flags)
+                rgb[n, v] = view.to_image(np.ascontiguousarray(color[..., :3]), area=True)
+                depth[n, v] = view.to_image(np.ascontiguousarray(z, dtype=np.float32))
         return rgb, depth
 
     def __repr__(self) -> str:
