@@ -70,7 +70,16 @@ def test_presets_ship_and_paper_is_the_spec_grid() -> None:
 
 @pytest.mark.parametrize(
     ("name", "runs"),
-    [("paper", 12960), ("quick", 144), ("smoke", 4), ("zoo39", 360), ("full39", 144), ("cmu", 432)],
+    [
+        ("paper", 12960),
+        ("quick", 24),
+        ("quick-v1", 144),
+        ("protocols", 1080),
+        ("smoke", 4),
+        ("zoo39", 360),
+        ("full39", 144),
+        ("cmu", 432),
+    ],
 )
 def test_presets_validate_without_loading_sequences(name: str, runs: int) -> None:
     grid = Grid.preset(name).validate()
