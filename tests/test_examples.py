@@ -21,7 +21,7 @@ def load(name: str):
 def test_track_hcmaes(capsys):
     load("track_hcmaes").main(["--budget", "60", "--frames", "3"])
     out = capsys.readouterr().out
-    assert "h-cmaes on builtin-v2-small/S1_walking" in out  # the versioned name of builtin-small
+    assert "h-cmaes on builtin-small/S1_walking" in out
     rows = [line.split() for line in out.splitlines() if line.strip()[:1].isdigit()]
     assert [int(r[0]) for r in rows] == [0, 1, 2]
     assert all(np.isfinite(float(r[1])) for r in rows)
