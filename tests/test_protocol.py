@@ -237,3 +237,10 @@ def test_the_protocol_picks_the_geometry(toy_sequence):
     assert sequence_problem(toy_sequence, "fair").renderer.geometry == "parts"
     with pytest.raises(ValueError, match="valid geometries"):
         sequence_problem(toy_sequence, get_protocol("fair").replace(geometry="voxels"))
+
+
+def test_rules_an_optimizer_cannot_take_are_reported(toy_sequence):
+    """nevergrad's optimizers take no first-population option: fair's init does not apply."""
+    r = track(toy_sequence, "ng:OnePlusOne", protocol="fair", budget=20, frames=range(1))
+    assert r.meta["unapplied_rules"] == ["init=gaussian"]
+    assert track(toy_sequence, "cmaes", budget=20, frames=range(1)).meta["unapplied_rules"] == []

@@ -156,6 +156,9 @@ class FrameSolver:
             return accepted is None or key in accepted
 
         opts: dict[str, Any] = {}
+        #: protocol rules this optimizer takes no option for (a user's optimizer, nevergrad's):
+        #: they do not apply to it, and results say so (``TrackResult.meta["unapplied_rules"]``)
+        self.unapplied: list[str] = []
         spread = self._spread()
         if rules.init != "default":
             if base == "cmaes":
@@ -167,8 +170,13 @@ class FrameSolver:
                 opts["sigma0"] = spread
             elif takes("init") and takes("spread0"):
                 opts["init"], opts["spread0"] = rules.init, spread
-        if rules.boundary != "clip" and takes("boundary"):
-            opts["boundary"] = rules.boundary
+            else:
+                self.unapplied.append(f"init={rules.init}")
+        if rules.boundary != "clip":
+            if takes("boundary"):
+                opts["boundary"] = rules.boundary
+            else:
+                self.unapplied.append(f"boundary={rules.boundary}")
         opts.update(rules.options)
         opts.update(self.user_options)
         return self.spec.options(self.sp.layout, opts)

@@ -260,6 +260,7 @@ def _track(
             "resolution": sp.resolution,
             "geometry": sp.geometry,
             "protocol": proto.to_dict(),
+            "unapplied_rules": list(solver.unapplied),
         },
     )
 
