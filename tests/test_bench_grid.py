@@ -272,3 +272,25 @@ def test_hierarchical_prefix() -> None:
     g = Grid(algorithms=["h-de", "de"], sequences=["x"])
     h, d = g.algorithms
     assert h.hierarchical and h.optimizer == "de" and not d.hierarchical
+
+
+def test_paired_seeds_share_the_rng_seed_across_protocols(dummy: str) -> None:
+    """Common random numbers: with ``paired_seeds`` runs that differ only in their protocol
+    draw the same rng seed (still distinct runs); without it (the default) they do not."""
+    base = {"algorithms": ["apf", "de"], "layouts": ["39"], "budgets": [60],
+            "sequences": [dummy], "seeds": 2, "protocols": ["fair", "aided"]}  # fmt: skip
+    for paired in (True, False):
+        grid = Grid.from_dict({**base, "paired_seeds": paired})
+        runs = grid.runs()
+        assert len({r.run_id for r in runs}) == len(runs) == 8
+        seeds: dict[tuple, set[int]] = {}
+        for r in runs:
+            seeds.setdefault((r.algorithm, r.seed), set()).add(r.rng_seed)
+        assert all(len(s) == (1 if paired else 2) for s in seeds.values())
+        assert len({next(iter(s)) for s in seeds.values()}) == 4  # other coordinates differ
+        assert Grid.from_dict(grid.to_dict()).runs() == runs
+    unpaired = Grid.from_dict(base).runs()  # the default keeps earlier run identities
+    assert [r.run_id for r in unpaired] == [r.run_id for r in Grid.from_dict(
+        {**base, "paired_seeds": False}).runs()]  # fmt: skip
+    with pytest.raises(ValueError, match="paired_seeds must be true or false"):
+        Grid.from_dict({**base, "paired_seeds": "yes"})

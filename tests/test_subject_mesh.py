@@ -71,14 +71,16 @@ def test_decimated_silhouettes_match_the_full_mesh():
     from mocap_gym.datasets.synthetic.scene import make_scene
     from mocap_gym.rendering.scene_gl import SceneRenderer
 
-    poses, _ = sequence_motion("builtin-small/S3_boxing")
+    n = parse_name("builtin-small/S3_boxing")
+    poses, _ = sequence_motion(n.canonical)
     body = load_body("S3")
-    index, faces = decimate_subject("S3", 8000)
+    index, faces = decimate_subject("S3", n.variant.subject_faces)
     ious = []
-    with SceneRenderer(default_rig(192, 144), make_scene(0)) as r:
+    with SceneRenderer(default_rig(n.variant.width, n.variant.height), make_scene(0)) as r:
         for v in body.skin(poses[[0, 30, 59]]):
             full = r.render_subject(v, body.faces).mask
             dec = r.render_subject(v[index], faces).mask
             seen = full.any(axis=(1, 2))
             ious += list(((full & dec).sum((1, 2)) / (full | dec).sum((1, 2)))[seen])
+    print(f"decimated vs full mesh IoU: mean {np.mean(ious):.4f}, min {np.min(ious):.4f}")
     assert len(ious) >= 6 and np.mean(ious) >= 0.99

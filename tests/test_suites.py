@@ -58,15 +58,19 @@ def test_suite_and_sequence_names():
 
 def test_unversioned_names_mean_the_current_version():
     n = suites.parse_name("builtin-small/S1_walking")
-    assert n.family.name == "builtin-v2" and n.family.motion == "asset"
-    assert n.noise.name == "lab" and n.canonical == "builtin-v2-small/S1_walking"
+    assert n.family.name == "builtin-v3" and n.family.motion == "asset" and n.family.hinges
+    assert n.noise.name == "lab" and n.canonical == "builtin-v3-small/S1_walking"
+    assert (n.variant.width, n.variant.height, n.variant.n_frames) == (320, 240, 60)
+    v2 = suites.parse_name("builtin-v2-small/S1_walking")  # version 2 stays as it was
+    assert not v2.family.hinges and (v2.variant.width, v2.variant.height) == (192, 144)
+    assert suites.parse_name("cmu-small/S1_walking").family.name == "cmu-v3"
     assert suites.parse_name("procedural-full/S2_boxing").family.motion == "procedural"
     v1 = suites.parse_name("builtin-v1-small/S1_walking")
     assert (v1.family.motion, v1.noise.name, v1.variant.n_frames) == ("procedural", "bgsub-v1", 10)
     # version 1 keeps its seeds: CRC-32 of the unversioned name, as before version 2
     assert v1.seed == zlib.crc32(b"builtin/S1_walking")
     assert suites.parse_name("builtin-small@exact/S1_walking").canonical == (
-        "builtin-v2-small@exact/S1_walking"
+        "builtin-v3-small@exact/S1_walking"
     )
     # the default level is not spelled in the canonical name
     assert suites.parse_name("builtin-v1-small@bgsub-v1/S1_walking").canonical == (
@@ -149,7 +153,7 @@ def test_real_motion_windows_have_maximal_motion_energy():
     for action in suites.ACTIONS:
         chosen = []
         for subject in suites.SUBJECT_NAMES:
-            poses, desc = sequence_motion(f"builtin-small/{subject}_{action}")
+            poses, desc = sequence_motion(f"builtin-v2-small/{subject}_{action}")
             a, b = desc["frames"]
             assert b - a == 60 == len(poses)
             clip = load_cmu_motion(subject, action)
@@ -191,6 +195,33 @@ def test_old_full_variant_is_long():
 
 
 @needs_motions
+def test_version_3_turns_elbows_and_knees_into_the_models_hinges():
+    """builtin-v3 = version 2's windows with every elbow and knee a hinge (the axis of Table 1's
+    1-DOF joints), the markers of eq. 20 kept; so the 39-DOF model can reach the true pose."""
+    from mocap_gym.body.layouts import get_layout
+    from mocap_gym.body.skeleton import JOINTS
+
+    lay = get_layout("39")
+    for name in ("S2_gesturing", "S3_boxing"):
+        v2, d2 = sequence_motion(f"builtin-v2-small/{name}")
+        v3, d3 = sequence_motion(f"builtin-small/{name}")
+        assert d3["frames"] == d2["frames"] and d3["joints"] == "elbows and knees as hinges"
+        ang = v3[:, 3:].reshape(len(v3), 16, 3)
+        for joint, axis in (("LElbow", 1), ("RElbow", 1), ("LKnee", 0), ("RKnee", 0)):
+            off = np.delete(ang[:, JOINTS.index(joint)], axis, axis=1)
+            assert np.abs(off).max() < 1e-12, joint
+        body = load_body(name[:2])
+        m2, m3 = body.markers(v2), body.markers(v3)
+        assert np.linalg.norm(m3 - m2, axis=2).mean() < 1.5  # mm: joint positions kept
+        # the true pose as a 39-DOF run reaches it (other DOF held at frame 0's values)
+        def reach(poses):
+            held = np.repeat(poses[:1], len(poses), axis=0)
+            held[:, lay.index] = poses[:, lay.index]
+            return np.linalg.norm(body.markers(held) - body.markers(poses), axis=2).mean()
+
+        assert reach(v3) < 1.0 < reach(v2)
+
+
 def test_cmu_motion_from_the_shared_clips():
     for action in suites.ACTIONS:
         poses, desc = sequence_motion(f"cmu-v1-small/S1_{action}", MOTIONS)
@@ -280,15 +311,16 @@ def test_versions_and_noise_levels_have_their_own_cache_entries(tmp_path):
         for n in (
             "builtin-v1-small/S1_walking",
             "builtin-v2-small/S1_walking",
+            "builtin-v3-small/S1_walking",
             "procedural-small/S1_walking",
             *(f"builtin-small@{lv}/S1_walking" for lv in ("exact", "bgsub-v1", "harsh")),
         )
     }
-    assert len(paths) == 6
+    assert len(paths) == 7
     # an unversioned name and its versioned one share the entry (the same data)
     a = suites._cached_path("builtin-small/S1_walking", tmp_path, None)[0]
-    assert a == suites._cached_path("builtin-v2-small@lab/S1_walking", tmp_path, None)[0]
-    assert a.parent.name == "builtin-v2-small"
+    assert a == suites._cached_path("builtin-v3-small@lab/S1_walking", tmp_path, None)[0]
+    assert a.parent.name == "builtin-v3-small"
 
 
 def test_cli_generate_reuses_the_cache(cache, tmp_path, capsys):
@@ -420,7 +452,7 @@ def test_exact_masks_and_their_quality(tmp_path):
     from mocap_gym.datasets.synthetic.noise import sequence_mask_quality
 
     seq = get_sequence("builtin-small@exact/S3_boxing", cache_dir=tmp_path)
-    assert len(seq) == 60 and seq.masks(0).shape == (4, 144, 192)
+    assert len(seq) == 60 and seq.masks(0).shape == (4, 240, 320)
     assert seq.metadata["noise"] == "exact" and seq.metadata["masks_from"] == "ideal"
     q = sequence_mask_quality(seq)
     assert q["frames"] == 60

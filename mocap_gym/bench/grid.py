@@ -98,6 +98,7 @@ __all__ = [
 _GRID_KEYS = {
     "protocols",
     "anytime",
+    "paired_seeds",
     "name",
     "description",
     "algorithms",
@@ -132,6 +133,7 @@ class Grid:
     model_subject    str                      "sequence"      see :class:`~mocap_gym.problem.SequenceProblem`
     protocols        list[str | table]        ["fair"]        tracking protocols: names, TOML paths or tables
     anytime          bool                     false           keep every evaluation: anytime logs in OUT/anytime
+    paired_seeds     bool                     false           runs differing only in protocol share their rng seed
     name             str                      "custom"        a label (not part of run identity)
     description      str                      ""              free text
     ===============  =======================  ==============  ==========================================
@@ -149,6 +151,11 @@ class Grid:
     model_subject: str = "sequence"
     protocols: list[Any] = field(default_factory=lambda: [DEFAULT_PROTOCOL])
     anytime: bool = False
+    #: Common random numbers across protocols: a run's rng seed leaves the protocol out of its
+    #: derivation, so runs that differ only in their protocol start from the same generator and
+    #: a protocol comparison is paired on the seed as well as on the problem (an ablation's
+    #: differences are then the protocol's, not the draw's). Part of the run identity.
+    paired_seeds: bool = False
     name: str = "custom"
     description: str = ""
 
@@ -193,6 +200,8 @@ class Grid:
             self.resolution = tuple(self.resolution)  # type: ignore[assignment]
         if isinstance(self.frames, list):
             self.frames = tuple(self.frames)  # type: ignore[assignment]
+        if not isinstance(self.paired_seeds, bool):
+            problems.append(f"paired_seeds must be true or false, got {self.paired_seeds!r}")
         if problems:
             raise GridError(problems)
 
@@ -270,6 +279,8 @@ class Grid:
         }
         if self.anytime:
             out["anytime"] = True
+        if self.paired_seeds:
+            out["paired_seeds"] = True
         if self.resolution is not None:
             out["resolution"] = list(self.resolution)
         if self.frames is not None:
@@ -301,13 +312,16 @@ class Grid:
     def context(self) -> dict[str, Any]:
         """Settings shared by every run; part of each run's identity."""
         fr = self.frame_range()
-        return {
+        out = {
             "seed": int(self.seed),
             "backend": self.backend,
             "resolution": None if self.resolution is None else list(self.resolution),
             "frames": None if fr is None else list(fr),
             "model_subject": self.model_subject,
         }
+        if self.paired_seeds:  # absent otherwise: earlier runs keep their identities
+            out["paired_seeds"] = True
+        return out
 
     def expanded_sequences(self) -> list[tuple[str, str, str]]:
         """[(ref, short name, source)] of every sequence, suites expanded (GridError if not)."""
@@ -350,6 +364,11 @@ class Grid:
                                 "protocol": proto_json,
                             }
                             digest = _identity(coords, context)
+                            seed_digest = (
+                                _identity({**coords, "protocol": None}, context)
+                                if self.paired_seeds
+                                else digest
+                            )
                             out.append(
                                 RunSpec(
                                     run_id=digest.hex()[:16],
@@ -361,7 +380,7 @@ class Grid:
                                     sequence_ref=ref,
                                     source=source,
                                     seed=int(s),
-                                    rng_seed=derive_seed(self.seed, digest),
+                                    rng_seed=derive_seed(self.seed, seed_digest),
                                     backend=self.backend,
                                     resolution=self.resolution,
                                     frames=fr,

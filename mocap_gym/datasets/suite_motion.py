@@ -199,11 +199,18 @@ def sequence_motion(
         desc = descs[n.subject]
     window = _energy_windows(n, motions)[n.subject]
     poses = motions[n.subject][window]
+    if n.family.hinges:
+        from mocap_gym.body.mesh import load_body
+        from mocap_gym.datasets.motion.retarget import hinge_poses
+
+        poses = hinge_poses(poses, load_body(n.subject))
     if n.action == "walking" and n.family.motion != "procedural":
         poses = _to_diagonal(poses)
     if n.family.motion != "procedural":
         poses = _centred(poses)
     desc = {**desc, "frames": [window.start, window.stop], "window": "maximal motion energy"}
+    if n.family.hinges:
+        desc["joints"] = "elbows and knees as hinges"
     return np.ascontiguousarray(poses), desc
 
 

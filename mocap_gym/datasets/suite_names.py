@@ -67,6 +67,14 @@ VARIANTS: dict[str, Variant] = {
 }
 
 
+#: Version 3: the small variant at 320x240, where a hand is about 4 pixels wide (at 192x144 a
+#: hand against the hip is lost to a lab segmentation's boundary errors).
+V3_VARIANTS: dict[str, Variant] = {
+    "small": Variant("small", 60, 320, 240, images="jpg", subject_faces=8000),
+    "full": VARIANTS["full"],
+}
+
+
 @dataclass(frozen=True)
 class Family:
     """A versioned suite definition: where the motion comes from and how it is cut."""
@@ -80,9 +88,17 @@ class Family:
     variants: dict[str, Variant]
     #: Seeds derive from ``seed_name/SEQUENCE`` (version 1 keeps its original seeds).
     seed_name: str
+    #: Elbows and knees re-solved as the model's hinges (version 3; :func:`hinge_poses`).
+    hinges: bool = False
 
 
 FAMILIES: dict[str, Family] = {
+    "builtin-v3": Family(
+        "builtin-v3", "builtin", 3, "asset", "energy", "lab", V3_VARIANTS, "builtin-v3", hinges=True
+    ),
+    "cmu-v3": Family(
+        "cmu-v3", "cmu", 3, "cmu", "energy", "lab", V3_VARIANTS, "cmu-v3", hinges=True
+    ),
     "builtin-v2": Family(
         "builtin-v2", "builtin", 2, "asset", "energy", "lab", VARIANTS, "builtin-v2"
     ),
@@ -96,7 +112,7 @@ FAMILIES: dict[str, Family] = {
     "cmu-v1": Family("cmu-v1", "cmu", 1, "cmu", "fractions", "bgsub-v1", V1_VARIANTS, "cmu"),
 }
 #: Unversioned family names → their current version.
-ALIASES: dict[str, str] = {"builtin": "builtin-v2", "procedural": "procedural-v2", "cmu": "cmu-v2"}
+ALIASES: dict[str, str] = {"builtin": "builtin-v3", "procedural": "procedural-v2", "cmu": "cmu-v3"}
 
 
 @dataclass(frozen=True)

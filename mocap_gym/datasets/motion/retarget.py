@@ -235,13 +235,23 @@ def _twist_for_hinge(
     return axis_angle(t_dir, phi * w) @ g_parent
 
 
-def solve_angles(targets: np.ndarray, body, layout: str = "51") -> np.ndarray:
+#: The 51-DOF table with the elbows and knees as the model's hinges (:func:`hinge_poses`).
+HINGE_TABLE: dict[str, str] = {
+    **LAYOUT_TABLE["51"],
+    **{joint: axis for joint, (axis, _) in _HINGES.items()},
+}
+
+
+def solve_angles(
+    targets: np.ndarray, body, layout: str = "51", table: dict[str, str] | None = None
+) -> np.ndarray:
     """Joint angles (T, 16, 3) rad of ``layout`` approaching global part rotations (T, 16, 3, 3).
 
     Parent first; each joint against its actual (already reduced) parent. DOF outside the layout
-    are 0. See the module docstring for the reduced joints.
+    are 0. See the module docstring for the reduced joints. ``table`` (joint → axes) replaces
+    the layout's table (e.g. :data:`HINGE_TABLE`).
     """
-    table = LAYOUT_TABLE[get_layout(layout).name]
+    table = LAYOUT_TABLE[get_layout(layout).name] if table is None else table
     sk = body.skeleton
     c = sk.frames
     rj = sk.rest_joints
@@ -412,6 +422,25 @@ def reduce_poses(full_poses: np.ndarray, body, layout: str) -> np.ndarray:
     return lay.project(out)
 
 
+def hinge_poses(full_poses: np.ndarray, body) -> np.ndarray:
+    """Full poses (T, 51) re-solved with the elbows and knees as hinges (:data:`HINGE_TABLE`).
+
+    A CMU elbow or knee carries three rotation channels; the model's is a hinge (elbow ``ry``,
+    knee ``rx``, as in every layout of Table 1). A bend about another axis moves the wrist
+    (ankle) in a way the 39- and 28-DOF models cannot follow by any search. Here the shoulder
+    (hip) takes the twist that lets the hinge point the forearm (shin) exactly along its bone
+    (:func:`_twist_for_hinge`), the hinge takes the flexion, and the wrist (ankle) keeps the
+    hand's (foot's) rotation with its three angles. Joint positions, hence the markers of
+    eq. 20, are unchanged wherever the limb is bent enough for the twist to be defined (it fades
+    out towards a straight limb); what changes is that every layout can reach them.
+    """
+    full = np.asarray(full_poses, dtype=np.float64)
+    rot, _ = body.forward(full)
+    out = full.copy()
+    out[:, 3:] = solve_angles(rot, body, table=HINGE_TABLE).reshape(len(full), -1)
+    return out
+
+
 def retarget(clip: SourceClip, body, layout: str = "51", **kwargs) -> np.ndarray:
     """Retarget ``clip`` onto ``body``: full poses (T, 51) mm/rad in ``layout``.
 
@@ -459,6 +488,8 @@ __all__ = [
     "axis_angle",
     "is_tpose",
     "lowest_foot_point",
+    "HINGE_TABLE",
+    "hinge_poses",
     "reduce_poses",
     "rest_alignment",
     "retarget",
