@@ -98,3 +98,38 @@ def test_one_protocol_column_leaves_the_report_as_it_was(tmp_path: Path) -> None
     new = write_report(df.assign(protocol="paper"), tmp_path / "new").read_text(encoding="utf-8")
     assert new == old  # results without the column were measured under the paper's protocol
     assert new.count("**Tracking protocol `paper`**") == 1
+
+
+# ------------------------------------------------------------- protocols against the baseline
+def test_protocol_comparison_finds_a_planted_aid_and_pairs_runs() -> None:
+    """An aid planted 20 mm better for h-cmaes only, 0 for apf: the table calls h-cmaes better
+    (Holm-adjusted), apf not significant, pairs the same runs, and pools an ``all`` row."""
+    from mocap_gym.bench.protocol_compare import protocol_comparison
+
+    kw = dict(algorithms={"apf": 120.0, "h-cmaes": 80.0}, layouts=("39",), budgets=(500,),
+              sequences=("S1_walking", "S2_boxing", "S3_gesturing"), n_failed=0, noise_mm=1.0)  # fmt: skip
+    fair = synthetic_results(**kw).assign(protocol="fair")
+    aided = fair.copy()
+    aided["error_mm"] = aided["error_mm"] - np.where(aided["algorithm"] == "h-cmaes", 20.0, 0.0)
+    aided["error_mm"] += np.random.default_rng(3).normal(0, 0.5, len(aided))
+    aided = aided.assign(protocol="aided", run_id=aided["run_id"] + "-aided")
+    t = protocol_comparison(pd.concat([aided, fair], ignore_index=True))
+    assert t.attrs["baseline"] == "fair" and set(t["protocol"]) == {"aided"}
+    row = t.set_index("algorithm")
+    assert list(row.index) == ["apf", "h-cmaes", "all"]
+    assert row.loc["h-cmaes", "verdict"] == "better" and row.loc["h-cmaes", "n_pairs"] == 15
+    assert row.loc["h-cmaes", "mean_diff_mm"] == pytest.approx(-20.0, abs=0.5)
+    assert row.loc["apf", "verdict"] == "not significant"
+    assert row.loc["all", "n_pairs"] == 30
+    assert (t["p_holm"] >= t["p"]).all()
+    with pytest.raises(ValueError, match="baseline protocol 'paper' is not in the results"):
+        protocol_comparison(fair.assign(protocol="x").pipe(lambda d: pd.concat([d, fair])),
+                            baseline="paper")  # fmt: skip
+    assert protocol_comparison(fair).empty  # one protocol: nothing to compare
+
+
+def test_report_has_the_protocols_against_the_baseline_section(tmp_path: Path) -> None:
+    md = write_report(two_protocols(), tmp_path).read_text(encoding="utf-8")
+    assert "## Protocols against the baseline" in md and "Baseline: `fair`" in md
+    t = pd.read_csv(tmp_path / "tables" / "protocols.csv")
+    assert set(t["protocol"]) == {"paper"} and "all" in set(t["algorithm"])

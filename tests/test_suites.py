@@ -213,8 +213,9 @@ def test_version_3_turns_elbows_and_knees_into_the_models_hinges():
         body = load_body(name[:2])
         m2, m3 = body.markers(v2), body.markers(v3)
         assert np.linalg.norm(m3 - m2, axis=2).mean() < 1.5  # mm: joint positions kept
+
         # the true pose as a 39-DOF run reaches it (other DOF held at frame 0's values)
-        def reach(poses):
+        def reach(poses, body=body):
             held = np.repeat(poses[:1], len(poses), axis=0)
             held[:, lay.index] = poses[:, lay.index]
             return np.linalg.norm(body.markers(held) - body.markers(poses), axis=2).mean()

@@ -35,6 +35,7 @@ from mocap_gym.bench import stats as st
 from mocap_gym.bench.markdown import fmt_cell as _fmt
 from mocap_gym.bench.markdown import fmt_p as _p
 from mocap_gym.bench.markdown import markdown_table
+from mocap_gym.bench.protocol_compare import protocol_comparison, protocol_comparison_section
 from mocap_gym.bench.report_references import mask_quality_section, reference_section
 from mocap_gym.bench.report_references import tracked_references as _tracked_references
 
@@ -177,6 +178,7 @@ def write_report(
     md += _protocol_lines(inp)
     md += _data_section(inp, left_out)
     md += _findings_section(inp)
+    md += _protocol_comparison_section(inp)
     md += _summary_section(inp)
     if references is not None:
         md += reference_section(inp.frames, references, inp.tables)
@@ -359,6 +361,15 @@ def _protocol_findings_section(inp: _Inputs) -> list[str]:
         "",
         markdown_table(wide.fillna("–")),
     ]
+
+
+def _protocol_comparison_section(inp: _Inputs) -> list[str]:
+    """Several protocols: each against the baseline (:mod:`mocap_gym.bench.protocol_compare`)."""
+    if len(inp.protocols) < 2:
+        return []
+    table = protocol_comparison(inp.df, alpha=inp.alpha)
+    table.to_csv(inp.tables / "protocols.csv", index=False)
+    return protocol_comparison_section(table, alpha=inp.alpha)
 
 
 def _summary_section(inp: _Inputs) -> list[str]:

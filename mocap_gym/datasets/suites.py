@@ -15,13 +15,17 @@ earlier results can be regenerated.
 =================  ========================================================================
 family             motion
 =================  ========================================================================
-``builtin-v2``     real motion, shipped: the three CMU clips retargeted onto each subject
+``builtin-v3``     real motion, shipped: the three CMU clips retargeted onto each subject
 (``builtin``)      (:mod:`mocap_gym.datasets.motion.cmu_asset`; nothing to download): walk
-                   ``07_01``, wave ``111_37``, boxing ``80_10``
+                   ``07_01``, wave ``111_37``, boxing ``80_10``; elbows and knees re-solved
+                   as the model's hinges (*Joints* below); small variant at 320x240
 ``procedural-v2``  procedural walking (normative gait curves), gesturing and boxing
 (``procedural``)   (:func:`mocap_gym.datasets.motion.procedural_motion`), fixed seeds
-``cmu-v2``         the same CMU clips, read and retargeted from a folder the user names
+``cmu-v3``         the same CMU clips, read and retargeted from a folder the user names
 (``cmu``)          (``motions_dir=`` or ``$MOCAP_GYM_MOTIONS``; our CI uses ``../shared/motions``)
+``builtin-v2``     version 2, as it was: the CMU clips with three-axis elbows and knees,
+                   small variant at 192x144 (what ``builtin`` meant before version 3)
+``cmu-v2``         the cmu suite of version 2, as it was
 ``builtin-v1``     the first built-in suite, as it was: procedural motion, 10 / 120 frames,
                    ``bgsub-v1`` masks (what ``builtin`` meant before version 2)
 ``cmu-v1``         the first cmu suite, as it was (10 / 120 frames, ``bgsub-v1`` masks)
@@ -30,18 +34,34 @@ family             motion
 =========  ===========  ========  =====  ======  =============================================
 variant    frames       size      fps    images  use
 =========  ===========  ========  =====  ======  =============================================
-small      60 (1 s)     192x144   60     jpg     the main job, tests, quick presets
+small      60 (1 s)     320x240   60     jpg     the main job, tests, quick presets (version 3)
 full       whole clip   640x480   60     jpg     benchmarks (generated on demand, minutes)
+v2 small   60 (1 s)     192x144   60     jpg     ``builtin-v2`` / ``procedural-v2`` / ``cmu-v2``
 v1 small   10           320x240   60     png     ``builtin-v1`` / ``cmu-v1`` only
 v1 full    120          640x480   60     jpg     ``builtin-v1`` / ``cmu-v1`` only
 =========  ===========  ========  =====  ======  =============================================
 
-The small variant draws the recorded subject with an 8,000-triangle decimated copy of its mesh
+The small variants draw the recorded subject with an 8,000-triangle decimated copy of its mesh
 (``Variant.subject_faces``; :mod:`~mocap_gym.datasets.synthetic.subject_mesh`, ``docs/format.md``):
-at 192x144 its silhouettes are within 0.995 mean IoU of the full mesh's, for about half the GL
-time. The other variants draw the full mesh.
+its silhouettes are within 0.995 mean IoU of the full mesh's at 192x144 and 0.996 at 320x240,
+for about half the GL time. The other variants draw the full mesh. Version 3's small variant is
+320x240 because at 192x144 a subject 1.7 m tall is about 70 pixels high: a hand hanging against
+the hip is two or three pixels that a lab segmentation's boundary errors remove, and trackers
+lost such a wrist by over 100 mm where the exact silhouettes kept it (measured on
+``S2_gesturing``; ``docs/bench.md``).
 
-**Windows** (version 2). Each sequence is the stretch of its clip where the action happens: the
+**Joints** (version 3). A CMU elbow or knee has three rotation channels, the model's is a hinge
+(Table 1: elbow ``ry``, knee ``rx`` in every layout). Version 2 kept the three channels, so on
+``builtin-v2-small`` the true pose was out of the 39-DOF model's reach by 5.3 mm (walking),
+3.6 mm (gesturing) and 13.0 mm (boxing) on average, 37 mm at worst (a run holding its other DOF
+at frame 0's values, as every run does), whatever the search. Version 3 re-solves every frame
+with the shoulder (hip) taking the twist that lets the hinge point the forearm (shin) along its
+bone, the hinge the flexion, and the wrist (ankle) the hand's (foot's) rotation
+(:func:`~mocap_gym.datasets.motion.retarget.hinge_poses`): the 15 joints of eq. 20 move by under
+1 mm on average (up to 9 mm where a limb is nearly straight) and the 39-DOF model reaches the
+true pose exactly.
+
+**Windows** (versions 2 and 3). Each sequence is the stretch of its clip where the action happens: the
 window of maximal joint motion energy (mean squared speed of the subject's 15 virtual joints,
 root translation included), S1 first, then S2 and S3 each at least half a window away from the
 starts already chosen where the clip has another window with 80 % of the best one's energy, and
@@ -52,7 +72,7 @@ is turned to run along the capture square's diagonal and centred; its root stays
 of the clip (S1 at 15 %, S2 at 50 %, S3 at 85 % of the slack).
 
 **Mask noise.** ``@NOISE`` picks a level of :mod:`mocap_gym.datasets.synthetic.noise`: ``exact``,
-``lab`` (the default of version 2), ``bgsub-v1`` (the default of version 1), ``harsh``. The
+``lab`` (the default of versions 2 and 3), ``bgsub-v1`` (the default of version 1), ``harsh``. The
 sensor noise and the motion are the same at every level; only the segmentation differs.
 
 **Cache.** :func:`get_sequence` generates a sequence on first use into the cache folder

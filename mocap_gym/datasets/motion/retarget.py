@@ -482,14 +482,14 @@ def is_tpose(clip: SourceClip, frame: int = 0, tol_deg: float = 25.0) -> bool:
 
 
 __all__ = [
+    "HINGE_TABLE",
     "JOINT_MAP",
     "JointSource",
     "RetargetResult",
     "axis_angle",
+    "hinge_poses",
     "is_tpose",
     "lowest_foot_point",
-    "HINGE_TABLE",
-    "hinge_poses",
     "reduce_poses",
     "rest_alignment",
     "retarget",
