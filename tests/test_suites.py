@@ -381,9 +381,12 @@ def test_cli_custom_sequence(tmp_path):
     seq = load_sequence(out)
     assert len(seq) == 2 and seq.masks(0).shape == (4, 120, 160)
     assert seq.metadata["masks_from"] == "ideal"
-    # missing motion file: a clear error, exit status 2
+    assert seq.metadata["motion"]["joints"] == "hinges"  # the default, as the v3 suites
+    # missing motion file, unknown noise level: a clear error, exit status 2
     assert main(["generate", "--motion", str(tmp_path / "nope.bvh"), "--out", str(out) + "2",
                  "--quiet"]) == 2  # fmt: skip
+    assert main(["generate", "--motion", str(motion), "--out", str(out) + "3", "--noise",
+                 "loud", "--quiet"]) == 2  # fmt: skip
 
 
 @pytest.mark.slow

@@ -92,6 +92,12 @@ def add_generate_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentPar
     p.add_argument("--size", type=_size, help="custom: image size WxH (default: the rig's)")
     p.add_argument("--seed", type=int, default=0, help="custom: noise seed (default 0)")
     p.add_argument("--ideal-masks", action="store_true", help="custom: store exact silhouettes")
+    p.add_argument("--noise", default="lab",
+                   help="custom: mask noise level (exact, lab, bgsub-v1, harsh; default lab, as "
+                        "the suites)")  # fmt: skip
+    p.add_argument("--joints", default="hinges", choices=["hinges", "free"],
+                   help="custom: 'hinges' re-solves elbows and knees as the model's hinges (as "
+                        "the version-3 suites; default), 'free' keeps the file's three axes")  # fmt: skip
     p.add_argument("--images", default="png", choices=["png", "jpg", "mp4", "avi", "none"],
                    help="custom: how to store camera images (default png)")  # fmt: skip
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out")
@@ -152,6 +158,8 @@ def _custom(args: argparse.Namespace) -> int:
     from mocap_gym.cameras import CameraRig
     from mocap_gym.cameras.default import default_rig
     from mocap_gym.datasets.motion import load_motion
+    from mocap_gym.datasets.motion.retarget import hinge_poses
+    from mocap_gym.datasets.synthetic.noise import get_noise
     from mocap_gym.datasets.synthetic.recording import record
 
     if args.out is None:
@@ -161,17 +169,22 @@ def _custom(args: argparse.Namespace) -> int:
     rig = CameraRig.load(args.rig) if args.rig is not None else default_rig()
     if args.size is not None:
         rig = rig.scaled(*args.size)
+    noise = get_noise(args.noise)
     body = load_body(args.subject)
     motion = load_motion(args.motion, body, fps=args.fps, asf=args.asf)
     poses = motion.poses
     if args.frames is not None:
         poses = poses[_frames(args.frames, len(poses))]
+    if args.joints == "hinges":
+        poses = hinge_poses(poses, body)
     seq = record(
         poses, args.subject, rig, seed=args.seed, out=args.out, fps=args.fps,
-        ideal_masks=args.ideal_masks, images=None if args.images == "none" else args.images,
+        ideal_masks=args.ideal_masks or noise.ideal, sensor=noise.sensor,
+        background=noise.background_model(),
+        images=None if args.images == "none" else args.images,
         overwrite=args.overwrite, progress=not args.quiet,
-        metadata={"motion": {"source": str(args.motion), **{
-            k: v for k, v in motion.meta.items() if isinstance(v, (int, float, bool, str))}}},
+        metadata={"noise": noise.name, "motion": {"source": str(args.motion), "joints": args.joints,
+            **{k: v for k, v in motion.meta.items() if isinstance(v, (int, float, bool, str))}}},
     )  # fmt: skip
     if not args.quiet:
         q = seq.metadata["mask_quality"]

@@ -7,11 +7,16 @@ A grid, a CLI or a script names a sequence in one of four ways:
 * ``"suite/sequence"``, e.g. ``"builtin-small/S1_walking"``, ``"builtin-small@exact/S1_walking"``
   (:mod:`mocap_gym.datasets.suites`);
 * a name given to :func:`register_sequence` in this process;
-* ``"package.module:function"``: a callable that returns a Sequence.
+* ``"package.module:function"``: a callable that returns a Sequence;
+* the path of a sequence folder (:doc:`docs/format.md`; it holds ``meta.json``), e.g. a custom
+  recording of ``python -m mocap_gym.data generate --motion ...``. Its ref is the absolute
+  path (the runs' identity: a folder rewritten in place keeps its results; give a new one a new
+  path).
 
 :func:`expand_sequence` turns one such entry into ``(ref, short name, source)`` triples, where
 ``source`` is a portable string that a worker process hands to :func:`load_source` to get the
-Sequence itself: ``"suite:NAME"``, ``"py:module:qualname"`` or ``"reg:NAME"``. Factories that
+Sequence itself: ``"suite:NAME"``, ``"py:module:qualname"``, ``"reg:NAME"`` or
+``"dir:PATH"``. Factories that
 are module-level functions travel to worker processes by their ``module:qualname``; a lambda or
 a local function is only known to the process that registered it (``"reg:NAME"``).
 """
@@ -21,6 +26,7 @@ from __future__ import annotations
 import difflib
 import importlib
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 __all__ = [
@@ -110,6 +116,15 @@ def expand_sequence(
         return [], f"a sequence entry is a non-empty string, got {entry!r}"
     if entry in _SEQUENCES:
         return [(entry, entry, _portable(_SEQUENCES[entry], entry))], None
+    folder = _sequence_folder(entry)
+    if folder is not None:
+        if not (folder / "meta.json").is_file():
+            return [], (
+                f"sequence folder {entry!r} has no meta.json: not a mocap_gym sequence "
+                "(docs/format.md; make one with python -m mocap_gym.data generate --motion ...)"
+            )
+        ref = str(folder.resolve())
+        return [(ref, folder.name, f"dir:{ref}")], None
     if ":" in entry:
         try:
             obj = _import_object(entry)
@@ -144,7 +159,15 @@ def expand_sequence(
     return [], (
         f"unknown sequence {entry!r}; close matches: {', '.join(close) or 'none'}. Use a suite "
         f"({', '.join(index) or 'none known'}), 'suite/sequence', a name given to "
-        "register_sequence(), or 'package.module:function'"
+        "register_sequence(), 'package.module:function' or a sequence folder's path"
+    )
+
+
+def _sequence_folder(entry: str) -> Path | None:
+    """``entry`` as a folder path when it names an existing folder (else None)."""
+    path = Path(entry).expanduser()
+    return (
+        path if ("/" in entry or "\\" in entry or entry.startswith(".")) and path.is_dir() else None
     )
 
 
@@ -157,6 +180,10 @@ def load_source(source: str):
         return get_sequence(rest)
     if kind == "py":
         return _import_object(rest)()
+    if kind == "dir":
+        from mocap_gym.datasets.formats.disk_read import load_sequence
+
+        return load_sequence(rest)
     if kind == "reg":
         if rest not in _SEQUENCES:
             raise ValueError(
@@ -167,5 +194,6 @@ def load_source(source: str):
         factory = _SEQUENCES[rest]
         return _import_object(factory)() if isinstance(factory, str) else factory()
     raise ValueError(
-        f"bad sequence source {source!r}; expected 'suite:NAME', 'py:module:function' or 'reg:NAME'"
+        f"bad sequence source {source!r}; expected 'suite:NAME', 'py:module:function', "
+        "'reg:NAME' or 'dir:PATH'"
     )
