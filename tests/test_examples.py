@@ -89,3 +89,14 @@ def test_error_sources(capsys):
     assert all(np.isfinite(r["error_mm"]) and r["error_mm"] >= 0 for r in rows)
     out = capsys.readouterr().out
     assert "mask IoU bgs vs ideal" in out and "mean error (mm) over sequences" in out
+
+
+def test_per_joint_error(capsys):
+    module = load("per_joint_error")
+    module.main(["--algorithm", "h-de", "--budget", "40", "--frames", "3"])
+    out = capsys.readouterr().out.splitlines()
+    rows = {line.split()[0]: [float(x) for x in line.split()[1:]] for line in out[2:]}
+    assert len(rows) == 16 and "r_wrist" in rows and "mean" in rows
+    assert all(np.isfinite(v).all() and min(v) >= 0 for v in rows.values())
+    hold = [v[1] for k, v in rows.items() if k != "mean"]
+    assert rows["mean"][1] == pytest.approx(np.mean(hold), abs=0.06)  # printed to 0.1 mm
