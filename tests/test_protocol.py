@@ -43,7 +43,8 @@ BEFORE = {
 def test_paper_protocol_reproduces_the_tracks_from_before_protocols(toy_sequence, algorithm):
     r = track(toy_sequence, algorithm, protocol="paper", budget=60, seed=7, frames=range(3))
     got = [*r.error_mm.tolist(), float(r.poses.sum())]
-    np.testing.assert_allclose(got, BEFORE[algorithm], rtol=1e-10, atol=1e-9)
+    # rtol 1e-7: CMA-ES's eigendecomposition rounds differently on other CPUs (2.6e-10 seen)
+    np.testing.assert_allclose(got, BEFORE[algorithm], rtol=1e-7, atol=1e-9)
     assert r.protocol == "paper"
 
 
