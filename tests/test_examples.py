@@ -100,3 +100,11 @@ def test_per_joint_error(capsys):
     assert all(np.isfinite(v).all() and min(v) >= 0 for v in rows.values())
     hold = [v[1] for k, v in rows.items() if k != "mean"]
     assert rows["mean"][1] == pytest.approx(np.mean(hold), abs=0.06)  # printed to 0.1 mm
+
+
+def test_aids_wall_time(capsys):
+    out = load("aids_wall_time").main(["--budget", "80", "--frames", "1", "--repeats", "1"])
+    assert set(out) == {"h-cmaes", "h-pso", "h-de", "apf", "psapf"}
+    for row in out.values():
+        assert row["fair"] == 1.0 and row["fair_s_per_frame"] > 0
+        assert {"aided", "fair+carry", "fair+split", "fair+all-aids"} <= set(row)
