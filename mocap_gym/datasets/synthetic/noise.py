@@ -21,9 +21,10 @@ level         masks
               and a 5-pixel opening; the masks lose thin limbs and large parts of the body
 ============  ====================================================================================
 
-Measured on ``builtin-small`` (mean over frames, all cameras pooled; ``docs/format.md`` has the
-worst frames): IoU / precision / recall 0.867 / 0.923 / 0.935 (``lab``), 0.805 / 0.961 / 0.832
-(``bgsub-v1``), 0.548 / 0.983 / 0.553 (``harsh``). Per sequence: ``python -m mocap_gym.data
+Measured on ``builtin-small`` (version 3, 320x240; mean over frames, all cameras pooled;
+``docs/format.md`` has the worst frames and version 2 at 192x144): IoU / precision / recall
+0.918 / 0.953 / 0.962 (``lab``), 0.865 / 0.979 / 0.882 (``bgsub-v1``), 0.701 / 0.988 / 0.707
+(``harsh``). Per sequence: ``python -m mocap_gym.data
 info SUITE`` (:func:`sequence_mask_quality`).
 """
 
