@@ -85,8 +85,10 @@ def test_the_asset_rebuilds_identically_from_the_clips(tmp_path):
         for k in new.files:
             if k == "meta":
                 assert str(new[k]) == str(old[k])
-            else:  # float32 arrays: equal up to the last bit of the platform's math library
-                np.testing.assert_array_max_ulp(new[k], old[k], maxulp=4)
+            else:  # float32 arrays: equal up to the last bits of the platform's math library
+                # (about 4 ULP, rtol 5e-7), and within 1e-9 (mm / rad) where a value is about 0:
+                # there another CPU gave 1.7e-33 for 1.2e-15, over 1e9 ULP apart
+                np.testing.assert_allclose(new[k], old[k], rtol=5e-7, atol=1e-9)
 
 
 def test_the_builder_refuses_a_folder_without_the_clips(tmp_path, capsys):
