@@ -414,12 +414,16 @@ def reduce_poses(full_poses: np.ndarray, body, layout: str) -> np.ndarray:
     full = np.asarray(full_poses, dtype=np.float64)
     if lay.name == "51":
         return full.copy()
+    return lay.project(_resolved(full, body, LAYOUT_TABLE[lay.name]))
+
+
+def _resolved(full: np.ndarray, body, table: dict[str, str]) -> np.ndarray:
+    """``full`` (T, 51) with every joint's angles re-solved by :func:`solve_angles` on ``table``
+    against the poses' own part rotations; the root translation is kept."""
     rot, _ = body.forward(full)
-    ang = solve_angles(rot, body, lay.name)
-    out = np.empty_like(full)
-    out[:, :3] = full[:, :3]  # the Root keeps its 6 DOF in every layout
-    out[:, 3:] = ang.reshape(len(full), -1)
-    return lay.project(out)
+    out = full.copy()
+    out[:, 3:] = solve_angles(rot, body, table=table).reshape(len(full), -1)
+    return out
 
 
 def hinge_poses(full_poses: np.ndarray, body) -> np.ndarray:
@@ -434,11 +438,7 @@ def hinge_poses(full_poses: np.ndarray, body) -> np.ndarray:
     eq. 20, are unchanged wherever the limb is bent enough for the twist to be defined (it fades
     out towards a straight limb); what changes is that every layout can reach them.
     """
-    full = np.asarray(full_poses, dtype=np.float64)
-    rot, _ = body.forward(full)
-    out = full.copy()
-    out[:, 3:] = solve_angles(rot, body, table=HINGE_TABLE).reshape(len(full), -1)
-    return out
+    return _resolved(np.asarray(full_poses, dtype=np.float64), body, HINGE_TABLE)
 
 
 def retarget(clip: SourceClip, body, layout: str = "51", **kwargs) -> np.ndarray:
