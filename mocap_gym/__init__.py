@@ -4,8 +4,9 @@ Units throughout: millimetres and radians. World frame: Z up, the body's rest po
 its left side is +X (see :mod:`mocap_gym.body.skeleton`).
 
 The stable names (imported lazily, so ``import mocap_gym`` stays light): :func:`track`,
-:func:`get_sequence`, :func:`load_sequence`, :class:`Protocol`, :func:`get_protocol`,
-:data:`PROTOCOLS`, :class:`SequenceProblem`, :class:`FrameProblem`, and the env ids
+:func:`get_sequence`, :func:`load_sequence`, :func:`hold_baseline`, :func:`optimum_baseline`,
+:class:`Protocol`, :func:`get_protocol`, :data:`PROTOCOLS`, :class:`SequenceProblem`,
+:class:`FrameProblem`, and the env ids
 ``mocap_gym/Frame-v0`` and ``mocap_gym/Control-v0`` (registered on import).
 """
 
@@ -26,6 +27,7 @@ _LAZY = {
     "track": "mocap_gym.tracking.tracker",
     "TrackResult": "mocap_gym.tracking.tracker",
     "hold_baseline": "mocap_gym.tracking.tracker",
+    "optimum_baseline": "mocap_gym.tracking.optimum",
     "get_sequence": "mocap_gym.datasets.suites",
     "load_sequence": "mocap_gym.datasets.formats.disk",
     "Protocol": "mocap_gym.problem",

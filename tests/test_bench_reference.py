@@ -128,12 +128,19 @@ def test_report_has_the_reference_section(tmp_path: Path) -> None:
     ok = st.ok_frames(df)
     keys = ok[["sequence", "layout", "frame"]].drop_duplicates()
     refs = keys.assign(
-        hold_error_mm=123.0, hold_fitness=0.4, truth_error_mm=0.0, truth_fitness=0.1
-    )[list(REFERENCE_COLUMNS)]
+        protocol=st.protocols(df)[0], hold_error_mm=123.0, hold_fitness=0.4, truth_error_mm=0.0,
+        truth_fitness=0.1, optimum_error_mm=100.0, optimum_fitness=0.05,
+    )[list(REFERENCE_COLUMNS)]  # fmt: skip
     md = write_report(df, tmp_path, references=refs).read_text(encoding="utf-8")
     assert "## Reference floors" in md and "hold (no tracking)" in md
     assert "123.0 / 123.0" in md
-    names = ("references", "reference_floors", "reference_comparison")
+    assert "## Does each sequence show tracking?" in md
+    shown = pd.read_csv(tmp_path / "tables" / "tracking_shown.csv")
+    assert set(shown["sequence"]) == set(ok["sequence"])
+    assert np.allclose(shown["optimum_over_hold"], 100.0 / 123.0)
+    for _, r in shown.iterrows():  # one sentence per (layout, budget, sequence)
+        assert f"**{r['sequence']} ({r['layout']} DOF, {r['budget']} evaluations)" in md
+    names = ("references", "reference_floors", "reference_comparison", "tracking_shown")
     for name in (*names, "reference_comparison_by_sequence"):
         assert (tmp_path / "tables" / f"{name}.csv").is_file()
     comp = pd.read_csv(tmp_path / "tables" / "reference_comparison.csv")
@@ -143,6 +150,7 @@ def test_report_has_the_reference_section(tmp_path: Path) -> None:
     assert per["frames"].sum() == comp["frames"].sum()
     plain = write_report(df, tmp_path / "plain").read_text(encoding="utf-8")
     assert "## Reference floors" not in plain and "hold (no tracking)" not in plain
+    assert "## Does each sequence show tracking?" not in plain
 
 
 def test_references_follow_the_grid_frames(toy) -> None:
@@ -157,3 +165,97 @@ def test_references_follow_the_grid_frames(toy) -> None:
     expect = [tr.error_mm(toy.poses[0], t) for t in (1, 2)]
     np.testing.assert_allclose(refs["hold_error_mm"], expect)
     np.testing.assert_allclose(hold_baseline(tr, frames=slice(1, 3)), expect)
+
+
+def _shown_case():
+    refs = pd.DataFrame(
+        {
+            "sequence": ["walk"] * 2 + ["wave"] * 2, "layout": "39", "protocol": "fair",
+            "frame": [0, 1, 0, 1], "hold_error_mm": [100.0, 300.0, 10.0, 14.0],
+            "hold_fitness": 0.5, "truth_error_mm": 0.0, "truth_fitness": 0.1,
+            "optimum_error_mm": [5.0, np.nan, 8.0, np.nan], "optimum_fitness": 0.05,
+        }
+    )  # fmt: skip
+    frames = pd.DataFrame(
+        {
+            "treatment": ["a", "a", "b", "b"] * 2, "layout": "39", "budget": 500,
+            "protocol": "fair", "sequence": ["walk"] * 4 + ["wave"] * 4,
+            "frame": [0, 1] * 4,
+            "error_mm": [20.0, 40.0, 90.0, 110.0, 11.0, 13.0, 9.0, 11.0],
+            "fitness": 0.1,
+        }
+    )  # fmt: skip
+    return frames, refs
+
+
+def test_tracking_shown_by_hand(tmp_path: Path) -> None:
+    from mocap_gym.bench.report_references import tracking_shown_section, tracking_shown_table
+
+    frames, refs = _shown_case()
+    t = tracking_shown_table(frames, refs).set_index("sequence")
+    walk, wave = t.loc["walk"], t.loc["wave"]
+    assert walk["best"] == "a" and walk["best_error_mm"] == pytest.approx(30.0)
+    assert walk["hold_error_mm"] == pytest.approx(200.0)
+    assert walk["best_over_hold"] == pytest.approx(0.15) and walk["verdict"] == "shows tracking"
+    assert walk["optimum_error_mm"] == pytest.approx(5.0)  # the frames searched only
+    assert wave["best"] == "b" and wave["best_over_hold"] == pytest.approx(10.0 / 12.0)
+    assert wave["verdict"] == "beaten, not halved"
+    assert wave["optimum_over_hold"] == pytest.approx(8.0 / 12.0)
+    md = "\n".join(tracking_shown_section(frames, refs, tmp_path))
+    assert "**walk (39 DOF, 500 evaluations): shows tracking**" in md
+    assert "**wave (39 DOF, 500 evaluations): every tracker's error is above half" in md
+    assert "no search can be expected to halve" in md
+    assert "under `fair`" not in md  # one protocol: not named
+    worse = frames.assign(error_mm=frames["error_mm"] + 10.0)
+    again = tracking_shown_table(worse, refs).set_index("sequence")
+    assert again.loc["wave", "verdict"] == "not beaten"
+
+
+def test_references_are_matched_per_protocol() -> None:
+    frames, refs = _shown_case()
+    other = refs.assign(protocol="skinned", truth_fitness=0.3, optimum_error_mm=1.0)
+    both = pd.concat([refs, other], ignore_index=True)
+    frames2 = pd.concat([frames, frames.assign(protocol="skinned")], ignore_index=True)
+    frames2["treatment"] = frames2["treatment"] + "@" + frames2["protocol"]
+    comp = compare_with_references(frames2, both).set_index("treatment")
+    # each run is read against its own protocol's fitness of the truth
+    assert comp.loc["a@fair", "mean_fitness_gap"] == pytest.approx(0.0)
+    assert comp.loc["a@skinned", "mean_fitness_gap"] == pytest.approx(-0.2)
+    assert comp["frames"].tolist() == [4, 4, 4, 4]
+    # results without a protocol column still match (one reference row per frame)
+    plain = compare_with_references(frames.drop(columns="protocol"), both)
+    assert plain["frames"].tolist() == [4, 4]
+
+
+def test_reference_table_per_protocol_and_optimum(toy) -> None:
+    from mocap_gym.problem import get_protocol
+
+    fair = get_protocol("fair")
+
+    skinned = fair.replace(name="fair-skinned", geometry="skinned").to_dict()
+    wider = fair.replace(name="fair-wide", rotation_radius=0.8).to_dict()
+    grid = Grid(
+        name="pp", protocols=["fair", skinned, wider], algorithms=["random"], layouts=["51"],
+        budgets=[10], sequences=["toyref"], seeds=1,
+    )  # fmt: skip
+    refs = reference_table(grid.runs(), optimum_every=3)
+    assert list(refs.columns) == list(REFERENCE_COLUMNS)
+    by = {p: r.sort_values("frame") for p, r in refs.groupby("protocol")}
+    assert sorted(by) == ["fair", "fair-skinned", "fair-wide"]
+    # the masks are the rigid model's own silhouettes: exact for `parts`, not for `skinned`
+    np.testing.assert_allclose(by["fair"]["truth_fitness"], 0.0, atol=1e-12)
+    assert (by["fair-skinned"]["truth_fitness"] > 0.01).all()
+    # the search radius does not change how a pose scores: one computation serves both
+    cols = ["hold_error_mm", "truth_fitness", "optimum_error_mm", "optimum_fitness"]
+    pd.testing.assert_frame_equal(
+        by["fair"][cols].reset_index(drop=True), by["fair-wide"][cols].reset_index(drop=True)
+    )
+    np.testing.assert_allclose(by["fair"]["hold_error_mm"], by["fair-skinned"]["hold_error_mm"])
+    # the optimum on every 3rd frame (0 and 3), NaN elsewhere; at the exact masks: the truth
+    for r in by.values():
+        searched = r["optimum_error_mm"].notna().to_numpy()
+        assert searched.tolist() == [True, False, False, True]
+        assert (r["optimum_fitness"].to_numpy()[searched] <= r["truth_fitness"][searched]).all()
+    np.testing.assert_allclose(by["fair"]["optimum_error_mm"].dropna(), 0.0, atol=1e-9)
+    none = reference_table(grid.runs()[:1], optimum_every=None)
+    assert none["optimum_error_mm"].isna().all()

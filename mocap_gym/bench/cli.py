@@ -298,6 +298,7 @@ def register_report(subparsers: Any) -> argparse.ArgumentParser:
 _PRINTED_SECTIONS = (
     "## Data",
     "## Findings",
+    "## Does each sequence show tracking?",
     "## Reference floors",
     "## Friedman",
     "## Wilcoxon",

@@ -18,7 +18,18 @@ truth_error_mm    eq. 20 error of the *reachable truth*: the true values of the 
                   estimate takes them from its start): what the layout itself costs; NaN
                   without a true pose (real data)
 truth_fitness     fitness of that reachable truth; NaN without a true pose
+optimum_error_mm  eq. 20 error of the *fitness's optimum near the truth*: the best pose of a
+                  long search started at the reachable truth
+                  (:func:`mocap_gym.tracking.optimum.optimum_baseline`), on every
+                  ``optimum_every``-th tracked frame (NaN on the others, and without a true
+                  pose). What the fitness itself costs: more evaluations do not remove it,
+                  and where it is close to ``hold_error_mm`` the sequence leaves no room to
+                  show tracking
+optimum_fitness   fitness of that optimum (at most ``truth_fitness``)
 ================  =============================================================================
+
+One row per (sequence, layout, protocol, frame): the fitness columns are each protocol's (its
+fitness kind and tracking-model geometry); protocols that score alike share one computation.
 
 Reading a run against them (:func:`compare_with_references`): an estimate that fits the masks
 at least as well as the truth (``fitness <= truth_fitness``) yet is far from it is limited by
@@ -41,6 +52,8 @@ import pandas as pd
 __all__ = [
     "MASK_QUALITY_COLUMNS",
     "REFERENCE_COLUMNS",
+    "OPTIMUM_EVERY",
+    "align_references",
     "compare_with_references",
     "mask_quality_table",
     "reference_table",
@@ -50,12 +63,19 @@ __all__ = [
 REFERENCE_COLUMNS = (
     "sequence",
     "layout",
+    "protocol",
     "frame",
     "hold_error_mm",
     "hold_fitness",
     "truth_error_mm",
     "truth_fitness",
+    "optimum_error_mm",
+    "optimum_fitness",
 )
+
+#: :func:`reference_table` searches for the fitness's optimum on every k-th tracked frame
+#: (each search costs :data:`~mocap_gym.tracking.optimum.OPTIMUM_EVALUATIONS` evaluations).
+OPTIMUM_EVERY = 10
 
 
 #: Columns of :func:`mask_quality_table`.
@@ -71,8 +91,11 @@ MASK_QUALITY_COLUMNS = (
 )
 
 
-def _reference_rows(tracking, sequence_name: str, frames: tuple | None) -> pd.DataFrame:
+def _reference_rows(
+    tracking, sequence_name: str, frames: tuple | None, optimum_every: int | None
+) -> pd.DataFrame:
     from mocap_gym.fitness.silhouette import fitness_from_counts
+    from mocap_gym.tracking.optimum import optimum_baseline
     from mocap_gym.tracking.tracker import frame_indices, hold_baseline, start_pose
 
     seq = tracking.sequence
@@ -98,6 +121,12 @@ def _reference_rows(tracking, sequence_name: str, frames: tuple | None) -> pd.Da
         if ok:
             truth_fit[i] = fit[1]
             truth_err[i] = tracking.error_mm(truth[t], int(t))
+    opt_err = np.full(n, np.nan)
+    opt_fit = np.full(n, np.nan)
+    if optimum_every and truth is not None and n:
+        o = optimum_baseline(tracking, frames=window, every=optimum_every)
+        where = np.searchsorted(idx, o.frames)
+        opt_err[where], opt_fit[where] = o.error_mm, o.fitness
     return pd.DataFrame(
         {
             "sequence": sequence_name,
@@ -107,49 +136,75 @@ def _reference_rows(tracking, sequence_name: str, frames: tuple | None) -> pd.Da
             "hold_fitness": hold_fit,
             "truth_error_mm": truth_err,
             "truth_fitness": truth_fit,
+            "optimum_error_mm": opt_err,
+            "optimum_fitness": opt_fit,
         }
     )
 
 
-def reference_table(specs: Iterable, progress: bool = False) -> pd.DataFrame:
-    """The reference floors of the (sequence, layout) pairs of ``specs`` (grid ``RunSpec``s).
+def reference_table(
+    specs: Iterable, progress: bool = False, optimum_every: int | None = OPTIMUM_EVERY
+) -> pd.DataFrame:
+    """The reference floors of the (sequence, layout, protocol) triples of ``specs`` (grid
+    ``RunSpec``s).
 
-    One row per (sequence, layout, frame) over the frames the grid tracks; the held pose is the
-    one those runs start from (:func:`mocap_gym.tracking.tracker.start_pose`). A sequence that
-    cannot be loaded, or two runs of one (sequence, layout) with different source, backend,
-    resolution, tracking model or frames, raise ``ValueError``.
+    One row per (sequence, layout, protocol, frame) over the frames the grid tracks; the held
+    pose is the one those runs start from (:func:`mocap_gym.tracking.tracker.start_pose`).
+    ``optimum_every``: search the fitness's optimum on every k-th tracked frame (None or 0: not
+    at all, the optimum columns NaN). Protocols that score alike (fitness kind and geometry)
+    share one computation. A sequence that cannot be loaded, or two runs of one (sequence,
+    layout) with different source, backend, resolution, tracking model or frames, raise
+    ``ValueError``.
     """
     from mocap_gym.bench.runner import cached_tracking
 
-    chosen: dict[tuple[str, str], object] = {}
+    chosen: dict[tuple[str, str, str], object] = {}
+    setting_of: dict[tuple[str, str], tuple] = {}
     for spec in specs:
-        key = (spec.sequence, spec.layout)
         setting = (spec.source, spec.backend, spec.resolution, spec.model_subject, spec.frames)
-        if key in chosen:
-            old = chosen[key]
-            if (old.source, old.backend, old.resolution, old.model_subject, old.frames) != setting:
-                raise ValueError(
-                    f"sequence {spec.sequence!r}, layout {spec.layout}: runs differ in source, "
-                    "backend, resolution, tracking model or frames; one reference cannot serve "
-                    "both"
-                )
-            continue
-        chosen[key] = spec
+        old = setting_of.setdefault((spec.sequence, spec.layout), setting)
+        if old != setting:
+            raise ValueError(
+                f"sequence {spec.sequence!r}, layout {spec.layout}: runs differ in source, "
+                "backend, resolution, tracking model or frames; one reference cannot serve both"
+            )
+        chosen.setdefault((spec.sequence, spec.layout, spec.protocol), spec)
     items = sorted(chosen.items())
     if progress:
         from tqdm.auto import tqdm
 
         items = tqdm(items, desc="reference floors", unit="seq")
-    parts = []
-    for (name, _), spec in items:
-        try:
-            tracking = cached_tracking(spec)
-        except Exception as e:
-            raise ValueError(f"sequence {name!r} ({spec.source}) cannot be loaded: {e}") from e
-        parts.append(_reference_rows(tracking, name, spec.frames))
+    parts, done = [], {}
+    for (name, layout, protocol), spec in items:
+        p = spec.protocol_object()
+        scoring = (name, layout, p.fitness, p.geometry)
+        if scoring not in done:
+            try:
+                tracking = cached_tracking(spec)
+            except Exception as e:
+                raise ValueError(f"sequence {name!r} ({spec.source}) cannot be loaded: {e}") from e
+            done[scoring] = _reference_rows(tracking, name, spec.frames, optimum_every)
+        parts.append(done[scoring].assign(protocol=protocol))
     if not parts:
         return pd.DataFrame({c: pd.Series(dtype=object) for c in REFERENCE_COLUMNS})
     return pd.concat(parts, ignore_index=True)[list(REFERENCE_COLUMNS)]
+
+
+def align_references(
+    frames: pd.DataFrame, refs: pd.DataFrame
+) -> tuple[pd.DataFrame, list[str]]:
+    """``(refs, keys)`` to merge result rows with reference rows on.
+
+    The keys are (sequence, layout, frame), plus protocol where both tables have that column;
+    where only the references have it (results written before protocols), one reference row is
+    kept per (sequence, layout, frame).
+    """
+    keys = ["sequence", "layout", "frame"]
+    if "protocol" in refs.columns:
+        if "protocol" in frames.columns:
+            return refs, [*keys, "protocol"]
+        refs = refs.drop_duplicates(keys).drop(columns="protocol")
+    return refs, keys
 
 
 def _one_spec_per(specs: Iterable, key) -> dict:
@@ -204,7 +259,7 @@ def compare_with_references(
     ``fits_as_well_as_truth`` (share of frames with fitness <= truth fitness) and
     ``error_when_fitting_truth_mm`` (mean error over those frames: the fitness-limited error).
     """
-    keys = ["sequence", "layout", "frame"]
+    references, keys = align_references(frames, references)
     m = frames.merge(references, on=keys, how="inner")
     m = m[m["error_mm"].notna() & m["hold_error_mm"].notna()]
     if m.empty:

@@ -38,6 +38,7 @@ from mocap_gym.bench.markdown import markdown_table
 from mocap_gym.bench.protocol_compare import protocol_comparison, protocol_comparison_section
 from mocap_gym.bench.report_references import mask_quality_section, reference_section
 from mocap_gym.bench.report_references import tracked_references as _tracked_references
+from mocap_gym.bench.report_references import tracking_shown_section
 
 __all__ = ["markdown_table", "write_report"]
 
@@ -178,6 +179,8 @@ def write_report(
     md += _protocol_lines(inp)
     md += _data_section(inp, left_out)
     md += _findings_section(inp)
+    if references is not None:
+        md += tracking_shown_section(inp.frames, references, inp.tables)
     md += _protocol_comparison_section(inp)
     md += _summary_section(inp)
     if references is not None:

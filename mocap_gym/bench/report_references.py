@@ -10,12 +10,24 @@ import pandas as pd
 from mocap_gym.bench import stats as st
 from mocap_gym.bench.markdown import markdown_table
 
-__all__ = ["mask_quality_section", "reference_section", "tracked_references"]
+__all__ = [
+    "mask_quality_section",
+    "reference_section",
+    "tracked_references",
+    "tracking_shown_section",
+    "tracking_shown_table",
+]
+
+#: A sequence *shows tracking* when its best tracker's mean error is at most this share of
+#: holding the start pose still.
+SHOWN_RATIO = 0.5
 
 
 def tracked_references(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
     """The reference rows of the (sequence, layout, frame) triples the runs tracked."""
-    keys = ["sequence", "layout", "frame"]
+    from mocap_gym.bench.reference import align_references
+
+    refs, keys = align_references(frames, refs)
     return refs.merge(frames[keys].drop_duplicates(), on=keys, how="inner")
 
 
@@ -27,18 +39,20 @@ def reference_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) ->
     refs.to_csv(tables / "references.csv", index=False)
     if frames.empty:
         return [*md, "_No valid frame to compare._", ""]
-    per_seq = (
-        tracked_references(frames, refs)
-        .groupby(["layout", "sequence"])
-        .agg(
-            frames=("frame", "size"),
-            hold_error_mm=("hold_error_mm", "mean"),
-            truth_error_mm=("truth_error_mm", "mean"),
-            hold_fitness=("hold_fitness", "mean"),
-            truth_fitness=("truth_fitness", "mean"),
-        )
-        .reset_index()
-    )
+    tracked = tracked_references(frames, refs)
+    by = ["layout", "sequence", *_protocol_key(tracked)]
+    agg = {
+        "frames": ("frame", "size"),
+        "hold_error_mm": ("hold_error_mm", "mean"),
+        "truth_error_mm": ("truth_error_mm", "mean"),
+        "optimum_error_mm": ("optimum_error_mm", "mean"),
+        "hold_fitness": ("hold_fitness", "mean"),
+        "truth_fitness": ("truth_fitness", "mean"),
+        "optimum_fitness": ("optimum_fitness", "mean"),
+        "optimum_frames": ("optimum_error_mm", "count"),
+    }
+    agg = {k: v for k, v in agg.items() if v[0] in tracked.columns}
+    per_seq = tracked.groupby(by).agg(**agg).reset_index()
     per_seq.to_csv(tables / "reference_floors.csv", index=False)
     comp = compare_with_references(frames, refs)
     comp.to_csv(tables / "reference_comparison.csv", index=False)
@@ -50,7 +64,10 @@ def reference_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) ->
         "Per sequence, over the tracked frames: **hold** = holding the runs' start pose on "
         "every frame (no tracking at all); **truth** = the true pose as the runs can reach it (the "
         "layout's DOF true, the others held at the start pose as every run holds them), "
-        "scored by the same fitness (backend, resolution, tracking model) as the runs. "
+        "scored by the same fitness (backend, resolution, tracking model) as the runs; "
+        "**optimum** = the best pose of a long search started at that truth "
+        "(`mocap_gym.tracking.optimum`, on `optimum_frames` of the frames): the pose the "
+        "fitness prefers near the truth, whose error no number of evaluations removes. "
         "Errors in mm (Eq. 20), fitness as Eq. 5 (lower is better).",
         "",
         markdown_table(per_seq),
@@ -100,3 +117,114 @@ def mask_quality_section(quality: pd.DataFrame, tables: Path) -> list[str]:
     if quality.empty:
         return [*md, "_No sequence._", ""]
     return [*md, markdown_table(quality.astype(object).where(quality.notna(), "n/a")), ""]
+
+
+def _protocol_key(table: pd.DataFrame) -> list[str]:
+    """``["protocol"]`` when ``table`` holds several protocols, else ``[]``."""
+    if "protocol" in table.columns and table["protocol"].nunique() > 1:
+        return ["protocol"]
+    return []
+
+
+def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
+    """Per (layout, budget, sequence[, protocol]): does the sequence show tracking?
+
+    ``frames``: valid result frames with a ``treatment`` column; ``refs``:
+    :func:`mocap_gym.bench.reference.reference_table`. Columns: ``frames`` (tracked frames
+    with a valid error), ``hold_error_mm``, ``best`` (the treatment of lowest mean error over
+    those frames), ``best_error_mm``, ``best_over_hold``, ``optimum_error_mm`` (the fitness's
+    optimum near the truth, NaN if not computed) and ``optimum_over_hold``, ``verdict``.
+    """
+    from mocap_gym.bench.reference import align_references
+
+    cols = [
+        "layout", "budget", "sequence", "protocol", "frames", "hold_error_mm", "best",
+        "best_error_mm", "best_over_hold", "optimum_error_mm", "optimum_over_hold", "verdict",
+    ]  # fmt: skip
+    r, keys = align_references(frames, refs)
+    m = frames.merge(r, on=keys, how="inner")
+    m = m[m["error_mm"].notna() & m["hold_error_mm"].notna()]
+    if m.empty:
+        return pd.DataFrame(columns=cols)
+    if "protocol" not in m.columns:
+        m = m.assign(protocol="")
+    if "optimum_error_mm" not in m.columns:
+        m = m.assign(optimum_error_mm=float("nan"))
+    m["protocol"] = m["protocol"].fillna("").astype(str)
+    group = ["layout", "budget", "sequence", "protocol"]
+    per = m.groupby([*group, "treatment"]).agg(
+        frames=("error_mm", "size"),
+        error=("error_mm", "mean"),
+        hold=("hold_error_mm", "mean"),
+    )
+    rows = []
+    for key, g in per.groupby(level=group):
+        best = g["error"].idxmin()[-1]
+        b = g.xs(best, level="treatment").iloc[0]
+        sub = m.set_index(group).loc[key]
+        opt = sub.drop_duplicates(["frame"])["optimum_error_mm"].mean()
+        ratio, oratio = b["error"] / b["hold"], opt / b["hold"]
+        if ratio <= SHOWN_RATIO:
+            verdict = "shows tracking"
+        elif ratio < 1.0:
+            verdict = "beaten, not halved"
+        else:
+            verdict = "not beaten"
+        rows.append(
+            dict(zip(group, key, strict=True), frames=int(b["frames"]),
+                 hold_error_mm=b["hold"], best=best, best_error_mm=b["error"],
+                 best_over_hold=ratio, optimum_error_mm=opt, optimum_over_hold=oratio,
+                 verdict=verdict)  # fmt: skip
+        )
+    return pd.DataFrame(rows, columns=cols)
+
+
+def _shown_sentence(r: pd.Series, with_protocol: bool = True) -> str:
+    where = f"{r['sequence']}" + (f" under `{r['protocol']}`" if with_protocol else "")
+    where += f" ({r['layout']} DOF, {int(r['budget'])} evaluations)"
+    best = (
+        f"the best tracker, {r['best']}, is {r['best_error_mm']:.1f} mm off against "
+        f"{r['hold_error_mm']:.1f} mm for holding still ({r['best_over_hold']:.2f})"
+    )
+    if r["verdict"] == "shows tracking":
+        return f"- **{where}: shows tracking**: {best}."
+    head = "no tracker beats holding still" if r["verdict"] == "not beaten" else (
+        "every tracker's error is above half of holding still"
+    )
+    line = f"- **{where}: {head}**: {best}."
+    opt = r["optimum_error_mm"]
+    if pd.notna(opt):
+        line += (
+            f" The fitness's own optimum near the truth is {opt:.1f} mm off "
+            f"({r['optimum_over_hold']:.2f} of holding still)"
+        )
+        if r["optimum_over_hold"] > SHOWN_RATIO:
+            line += (
+                ": with these masks and this tracking model no search can be expected to halve "
+                "holding still here; the sequence moves too little for them, so read the "
+                "comparison of the algorithms on the other sequences"
+            )
+        else:
+            line += ": the fitness allows better, so the search is what falls short"
+        line += "."
+    return line
+
+
+def tracking_shown_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) -> list[str]:
+    """The "Does each sequence show tracking?" section; writes ``tables/tracking_shown.csv``."""
+    shown = tracking_shown_table(frames, refs)
+    shown.to_csv(tables / "tracking_shown.csv", index=False)
+    md = [
+        "## Does each sequence show tracking?",
+        "",
+        "A sequence shows tracking when its best tracker's mean error is at most "
+        f"{SHOWN_RATIO:g} of holding the start pose still (not tracking at all), over the same "
+        "frames. Where it does not, the reference floors below say whether the fitness allows "
+        "better (`tables/tracking_shown.csv`).",
+        "",
+    ]
+    if shown.empty:
+        return [*md, "_No frame of the results matches the references._", ""]
+    one_protocol = shown["protocol"].nunique() <= 1
+    lines = [_shown_sentence(r, with_protocol=not one_protocol) for _, r in shown.iterrows()]
+    return [*md, *lines, ""]
