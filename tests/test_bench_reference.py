@@ -238,7 +238,7 @@ def test_reference_table_per_protocol_and_optimum(toy) -> None:
         name="pp", protocols=["fair", skinned, wider], algorithms=["random"], layouts=["51"],
         budgets=[10], sequences=["toyref"], seeds=1,
     )  # fmt: skip
-    refs = reference_table(grid.runs(), optimum_every=3)
+    refs = reference_table(grid.runs(), optimum_frames=2)  # 4 frames: every 2nd
     assert list(refs.columns) == list(REFERENCE_COLUMNS)
     by = {p: r.sort_values("frame") for p, r in refs.groupby("protocol")}
     assert sorted(by) == ["fair", "fair-skinned", "fair-wide"]
@@ -251,11 +251,11 @@ def test_reference_table_per_protocol_and_optimum(toy) -> None:
         by["fair"][cols].reset_index(drop=True), by["fair-wide"][cols].reset_index(drop=True)
     )
     np.testing.assert_allclose(by["fair"]["hold_error_mm"], by["fair-skinned"]["hold_error_mm"])
-    # the optimum on every 3rd frame (0 and 3), NaN elsewhere; at the exact masks: the truth
+    # the optimum on every 2nd frame (0 and 2), NaN elsewhere; at the exact masks: the truth
     for r in by.values():
         searched = r["optimum_error_mm"].notna().to_numpy()
-        assert searched.tolist() == [True, False, False, True]
+        assert searched.tolist() == [True, False, True, False]
         assert (r["optimum_fitness"].to_numpy()[searched] <= r["truth_fitness"][searched]).all()
     np.testing.assert_allclose(by["fair"]["optimum_error_mm"].dropna(), 0.0, atol=1e-9)
-    none = reference_table(grid.runs()[:1], optimum_every=None)
+    none = reference_table(grid.runs()[:1], optimum_frames=None)
     assert none["optimum_error_mm"].isna().all()

@@ -108,3 +108,17 @@ def test_aids_wall_time(capsys):
     for row in out.values():
         assert row["fair"] == 1.0 and row["fair_s_per_frame"] > 0
         assert {"aided", "fair+carry", "fair+split", "fair+all-aids"} <= set(row)
+
+
+def test_sequence_floors(capsys):
+    rows = load("sequence_floors").main(
+        ["--sequences", "S2_gesturing,S1_walking", "--every", "30", "--evaluations", "48"]
+    )
+    assert [r["sequence"] for r in rows] == ["S1_walking", "S2_gesturing"]
+    for r in rows:
+        assert r["searched"] == 2 and r["hold_mm"] > r["optimum_mm"] >= 0.0
+        assert r["optimum_over_hold"] == pytest.approx(r["optimum_mm"] / r["hold_mm"])
+    out = capsys.readouterr().out
+    assert "| S2_gesturing | 13.6 |" in out and "optimum / hold" in out
+    with pytest.raises(SystemExit, match="none of them"):
+        load("sequence_floors").main(["--sequences", "S9_flying"])

@@ -20,9 +20,9 @@ truth_error_mm    eq. 20 error of the *reachable truth*: the true values of the 
 truth_fitness     fitness of that reachable truth; NaN without a true pose
 optimum_error_mm  eq. 20 error of the *fitness's optimum near the truth*: the best pose of a
                   long search started at the reachable truth
-                  (:func:`mocap_gym.tracking.optimum.optimum_baseline`), on every
-                  ``optimum_every``-th tracked frame (NaN on the others, and without a true
-                  pose). What the fitness itself costs: more evaluations do not remove it,
+                  (:func:`mocap_gym.tracking.optimum.optimum_baseline`), on at most
+                  :data:`OPTIMUM_FRAMES` tracked frames spread evenly (every k-th from the
+                  first; NaN on the others, and without a true pose). What the fitness itself costs: more evaluations do not remove it,
                   and where it is close to ``hold_error_mm`` the sequence leaves no room to
                   show tracking
 optimum_fitness   fitness of that optimum (at most ``truth_fitness``)
@@ -52,7 +52,7 @@ import pandas as pd
 __all__ = [
     "MASK_QUALITY_COLUMNS",
     "REFERENCE_COLUMNS",
-    "OPTIMUM_EVERY",
+    "OPTIMUM_FRAMES",
     "align_references",
     "compare_with_references",
     "mask_quality_table",
@@ -73,9 +73,10 @@ REFERENCE_COLUMNS = (
     "optimum_fitness",
 )
 
-#: :func:`reference_table` searches for the fitness's optimum on every k-th tracked frame
-#: (each search costs :data:`~mocap_gym.tracking.optimum.OPTIMUM_EVALUATIONS` evaluations).
-OPTIMUM_EVERY = 10
+#: :func:`reference_table` searches for the fitness's optimum on at most this many tracked frames
+#: of a sequence (every k-th, k = ceil(frames / OPTIMUM_FRAMES)): each search costs
+#: :data:`~mocap_gym.tracking.optimum.OPTIMUM_EVALUATIONS` evaluations.
+OPTIMUM_FRAMES = 6
 
 
 #: Columns of :func:`mask_quality_table`.
@@ -92,7 +93,7 @@ MASK_QUALITY_COLUMNS = (
 
 
 def _reference_rows(
-    tracking, sequence_name: str, frames: tuple | None, optimum_every: int | None
+    tracking, sequence_name: str, frames: tuple | None, optimum_frames: int | None
 ) -> pd.DataFrame:
     from mocap_gym.fitness.silhouette import fitness_from_counts
     from mocap_gym.tracking.optimum import optimum_baseline
@@ -123,8 +124,8 @@ def _reference_rows(
             truth_err[i] = tracking.error_mm(truth[t], int(t))
     opt_err = np.full(n, np.nan)
     opt_fit = np.full(n, np.nan)
-    if optimum_every and truth is not None and n:
-        o = optimum_baseline(tracking, frames=window, every=optimum_every)
+    if optimum_frames and truth is not None and n:
+        o = optimum_baseline(tracking, frames=window, every=-(-n // optimum_frames))
         where = np.searchsorted(idx, o.frames)
         opt_err[where], opt_fit[where] = o.error_mm, o.fitness
     return pd.DataFrame(
@@ -143,15 +144,15 @@ def _reference_rows(
 
 
 def reference_table(
-    specs: Iterable, progress: bool = False, optimum_every: int | None = OPTIMUM_EVERY
+    specs: Iterable, progress: bool = False, optimum_frames: int | None = OPTIMUM_FRAMES
 ) -> pd.DataFrame:
     """The reference floors of the (sequence, layout, protocol) triples of ``specs`` (grid
     ``RunSpec``s).
 
     One row per (sequence, layout, protocol, frame) over the frames the grid tracks; the held
     pose is the one those runs start from (:func:`mocap_gym.tracking.tracker.start_pose`).
-    ``optimum_every``: search the fitness's optimum on every k-th tracked frame (None or 0: not
-    at all, the optimum columns NaN). Protocols that score alike (fitness kind and geometry)
+    ``optimum_frames``: search the fitness's optimum on at most this many tracked frames of each
+    sequence, spread evenly (None or 0: not at all, the optimum columns NaN). Protocols that score alike (fitness kind and geometry)
     share one computation. A sequence that cannot be loaded, or two runs of one (sequence,
     layout) with different source, backend, resolution, tracking model or frames, raise
     ``ValueError``.
@@ -183,7 +184,7 @@ def reference_table(
                 tracking = cached_tracking(spec)
             except Exception as e:
                 raise ValueError(f"sequence {name!r} ({spec.source}) cannot be loaded: {e}") from e
-            done[scoring] = _reference_rows(tracking, name, spec.frames, optimum_every)
+            done[scoring] = _reference_rows(tracking, name, spec.frames, optimum_frames)
         parts.append(done[scoring].assign(protocol=protocol))
     if not parts:
         return pd.DataFrame({c: pd.Series(dtype=object) for c in REFERENCE_COLUMNS})
