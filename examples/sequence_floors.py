@@ -22,9 +22,7 @@ from mocap_gym.datasets.suites import sequence_names
 from mocap_gym.tracking.optimum import OPTIMUM_EVALUATIONS
 
 
-def floors(
-    name: str, layout: str, geometry: str, every: int, seed: int, evaluations: int
-) -> dict:
+def floors(name: str, layout: str, geometry: str, every: int, seed: int, evaluations: int) -> dict:
     """``{"sequence", "hold_mm", "optimum_mm", "optimum_over_hold", "searched"}`` of one sequence."""
     problem = SequenceProblem(get_sequence(name), layout=layout, geometry=geometry)
     hold = float(np.nanmean(hold_baseline(problem)))
@@ -45,8 +43,12 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--geometry", default="parts", help="tracking-model geometry (parts, skinned)")
     ap.add_argument("--every", type=int, default=10, help="search every k-th frame (default 10)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--evaluations", type=int, default=OPTIMUM_EVALUATIONS,
-                    help=f"of each frame's search (default {OPTIMUM_EVALUATIONS})")
+    ap.add_argument(
+        "--evaluations",
+        type=int,
+        default=OPTIMUM_EVALUATIONS,
+        help=f"of each frame's search (default {OPTIMUM_EVALUATIONS})",
+    )
     ap.add_argument("--sequences", default=None, help="comma-separated names (default: all)")
     a = ap.parse_args(argv)
     names = sequence_names(a.suite)

@@ -85,7 +85,7 @@ def test_the_stable_name() -> None:
 
 
 @pytest.mark.parametrize(
-    "kwargs, match",
+    ("kwargs", "match"),
     [
         ({"every": 0}, "every must be an integer >= 1"),
         ({"evaluations": 1}, "evaluations must be an integer >= 2"),

@@ -20,7 +20,10 @@ import pandas as pd
 
 from mocap_gym.bench.aggregate import order_algorithms, problem_table, run_summary
 from mocap_gym.bench.nonparametric import holm_adjust, wilcoxon_signed_rank
-from mocap_gym.bench.schema import DEFAULT_PROTOCOL, PROTOCOL, protocols, validate_results
+from mocap_gym.bench.schema import (
+    by_protocol,
+    validate_results,
+)
 
 __all__ = [
     "FINDINGS",
@@ -307,11 +310,8 @@ def findings_by_protocol(
         ValueError: ``df`` does not follow the results schema.
     """
     df = validate_results(df)
-    if PROTOCOL not in df.columns:
-        df = df.assign(**{PROTOCOL: DEFAULT_PROTOCOL})
     verdicts, pairs = [], []
-    for protocol in protocols(df):
-        part = df[df[PROTOCOL] == protocol]
+    for protocol, part in by_protocol(df):
         runs = run_summary(part)
         present = runs["treatment"].unique() if not runs.empty else []
         layouts = runs["layout"].unique() if not runs.empty else []

@@ -21,7 +21,7 @@ import pandas as pd
 from mocap_gym.bench.aggregate import order_algorithms, run_summary
 from mocap_gym.bench.markdown import fmt_p, markdown_table
 from mocap_gym.bench.nonparametric import holm_adjust, wilcoxon_signed_rank
-from mocap_gym.bench.schema import DEFAULT_PROTOCOL, PROTOCOL, RUN_KEYS, protocols
+from mocap_gym.bench.schema import PROTOCOL, RUN_KEYS, by_protocol, protocols
 
 __all__ = ["baseline_protocol", "protocol_comparison", "protocol_comparison_section"]
 
@@ -53,11 +53,10 @@ def baseline_protocol(names: list[str]) -> str:
 
 
 def _runs(df: pd.DataFrame) -> pd.DataFrame:
-    runs = []
-    col = df[PROTOCOL] if PROTOCOL in df.columns else pd.Series(DEFAULT_PROTOCOL, df.index)
-    for name, part in df.groupby(col.fillna(DEFAULT_PROTOCOL).astype(str), sort=True):
-        r = run_summary(part.drop(columns=[PROTOCOL], errors="ignore"))
-        runs.append(r.assign(protocol=name))
+    runs = [
+        run_summary(part.drop(columns=[PROTOCOL])).assign(protocol=name)
+        for name, part in by_protocol(df)
+    ]
     return pd.concat(runs, ignore_index=True) if runs else pd.DataFrame()
 
 

@@ -51,8 +51,8 @@ import pandas as pd
 
 __all__ = [
     "MASK_QUALITY_COLUMNS",
-    "REFERENCE_COLUMNS",
     "OPTIMUM_FRAMES",
+    "REFERENCE_COLUMNS",
     "align_references",
     "compare_with_references",
     "mask_quality_table",
@@ -191,9 +191,7 @@ def reference_table(
     return pd.concat(parts, ignore_index=True)[list(REFERENCE_COLUMNS)]
 
 
-def align_references(
-    frames: pd.DataFrame, refs: pd.DataFrame
-) -> tuple[pd.DataFrame, list[str]]:
+def align_references(frames: pd.DataFrame, refs: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
     """``(refs, keys)`` to merge result rows with reference rows on.
 
     The keys are (sequence, layout, frame), plus protocol where both tables have that column;

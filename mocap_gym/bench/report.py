@@ -36,9 +36,12 @@ from mocap_gym.bench.markdown import fmt_cell as _fmt
 from mocap_gym.bench.markdown import fmt_p as _p
 from mocap_gym.bench.markdown import markdown_table
 from mocap_gym.bench.protocol_compare import protocol_comparison, protocol_comparison_section
-from mocap_gym.bench.report_references import mask_quality_section, reference_section
+from mocap_gym.bench.report_references import (
+    mask_quality_section,
+    reference_section,
+    tracking_shown_section,
+)
 from mocap_gym.bench.report_references import tracked_references as _tracked_references
-from mocap_gym.bench.report_references import tracking_shown_section
 
 __all__ = ["markdown_table", "write_report"]
 

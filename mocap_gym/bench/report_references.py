@@ -157,25 +157,30 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
         error=("error_mm", "mean"),
         hold=("hold_error_mm", "mean"),
     )
+    optimum = m.drop_duplicates([*group, "frame"]).groupby(group)["optimum_error_mm"].mean()
     rows = []
     for key, g in per.groupby(level=group):
         best = g["error"].idxmin()[-1]
         b = g.xs(best, level="treatment").iloc[0]
-        sub = m.set_index(group).loc[key]
-        opt = sub.drop_duplicates(["frame"])["optimum_error_mm"].mean()
-        ratio, oratio = b["error"] / b["hold"], opt / b["hold"]
+        ratio = b["error"] / b["hold"]
         if ratio <= SHOWN_RATIO:
             verdict = "shows tracking"
         elif ratio < 1.0:
             verdict = "beaten, not halved"
         else:
             verdict = "not beaten"
-        rows.append(
-            dict(zip(group, key, strict=True), frames=int(b["frames"]),
-                 hold_error_mm=b["hold"], best=best, best_error_mm=b["error"],
-                 best_over_hold=ratio, optimum_error_mm=opt, optimum_over_hold=oratio,
-                 verdict=verdict)  # fmt: skip
+        row = dict(zip(group, key, strict=True))
+        row.update(
+            frames=int(b["frames"]),
+            hold_error_mm=b["hold"],
+            best=best,
+            best_error_mm=b["error"],
+            best_over_hold=ratio,
+            optimum_error_mm=optimum[key],
+            optimum_over_hold=optimum[key] / b["hold"],
+            verdict=verdict,
         )
+        rows.append(row)
     return pd.DataFrame(rows, columns=cols)
 
 
@@ -188,8 +193,10 @@ def _shown_sentence(r: pd.Series, with_protocol: bool = True) -> str:
     )
     if r["verdict"] == "shows tracking":
         return f"- **{where}: shows tracking**: {best}."
-    head = "no tracker beats holding still" if r["verdict"] == "not beaten" else (
-        "every tracker's error is above half of holding still"
+    head = (
+        "no tracker beats holding still"
+        if r["verdict"] == "not beaten"
+        else ("every tracker's error is above half of holding still")
     )
     line = f"- **{where}: {head}**: {best}."
     opt = r["optimum_error_mm"]

@@ -37,6 +37,7 @@ __all__ = [
     "PROTOCOL",
     "REQUIRED_COLUMNS",
     "RUN_KEYS",
+    "by_protocol",
     "failed_runs",
     "ok_frames",
     "protocols",
@@ -251,6 +252,22 @@ def protocols(df: pd.DataFrame) -> list[str]:
     if PROTOCOL not in df.columns:
         return [DEFAULT_PROTOCOL]
     return sorted(set(df[PROTOCOL].fillna(DEFAULT_PROTOCOL).astype(str)))
+
+
+def by_protocol(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """The results split by tracking protocol, ``[(name, rows), ...]`` sorted by name, in the
+    order of :func:`protocols`; rows without a protocol (no column, or NaN) are
+    :data:`DEFAULT_PROTOCOL`'s, and each part's ``protocol`` column holds its name."""
+    if df.empty:
+        return []
+    if PROTOCOL in df.columns:
+        col = df[PROTOCOL].fillna(DEFAULT_PROTOCOL).astype(str)
+    else:
+        col = pd.Series(DEFAULT_PROTOCOL, index=df.index)
+    return [
+        (str(name), part.assign(**{PROTOCOL: str(name)}))
+        for name, part in df.groupby(col, sort=True)
+    ]
 
 
 def ok_frames(df: pd.DataFrame) -> pd.DataFrame:
