@@ -73,6 +73,20 @@ def test_results_without_protocol_are_one_protocol_named_paper() -> None:
     assert set(st.treatment_labels(df)) == set(SYNTHETIC_MEANS)
 
 
+def test_by_protocol_splits_rows_without_a_protocol_into_the_default() -> None:
+    df = synthetic_results(budgets=(500,), sequences=("S1_walking",), n_failed=0)
+    assert [name for name, _ in st.by_protocol(df)] == ["paper"]
+    runs = df["run_id"].unique()
+    mixed = df.assign(protocol=np.where(df["run_id"].isin(runs[::2]), "fair", None))
+    parts = dict(st.by_protocol(mixed))
+    assert list(parts) == st.protocols(mixed) == ["fair", "paper"]
+    assert sum(len(p) for p in parts.values()) == len(mixed)
+    assert (parts["paper"]["protocol"] == "paper").all()  # the NaN rows, named
+    table, _ = st.findings_by_protocol(mixed)
+    assert set(table["protocol"]) == {"fair", "paper"}
+    assert st.by_protocol(df.iloc[:0]) == []
+
+
 def test_report_adds_the_finding_by_protocol_table(tmp_path: Path) -> None:
     md = write_report(two_protocols(), tmp_path).read_text(encoding="utf-8")
     assert "## Findings across tracking protocols" in md
