@@ -209,6 +209,9 @@ def test_tracking_shown_by_hand(tmp_path: Path) -> None:
     worse = frames.assign(error_mm=frames["error_mm"] + 10.0)
     again = tracking_shown_table(worse, refs).set_index("sequence")
     assert again.loc["wave", "verdict"] == "not beaten"
+    still = refs.assign(hold_error_mm=0.0)  # a subject that never leaves the start pose
+    md = "\n".join(tracking_shown_section(frames, still, tmp_path))
+    assert md.count("nothing to track") == 2 and "inf" not in md and "nan" not in md
 
 
 def test_references_are_matched_per_protocol() -> None:

@@ -11,6 +11,7 @@ from mocap_gym.bench import stats as st
 from mocap_gym.bench.markdown import markdown_table
 
 __all__ = [
+    "SHOWN_RATIO",
     "mask_quality_section",
     "reference_section",
     "tracked_references",
@@ -133,7 +134,9 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
     :func:`mocap_gym.bench.reference.reference_table`. Columns: ``frames`` (tracked frames
     with a valid error), ``hold_error_mm``, ``best`` (the treatment of lowest mean error over
     those frames), ``best_error_mm``, ``best_over_hold``, ``optimum_error_mm`` (the fitness's
-    optimum near the truth, NaN if not computed) and ``optimum_over_hold``, ``verdict``.
+    optimum near the truth, NaN if not computed) and ``optimum_over_hold``, ``verdict`` (``shows
+    tracking``: best / hold at most :data:`SHOWN_RATIO`; ``beaten, not halved``; ``not beaten``;
+    ``nothing to track``: holding still is exact on those frames).
     """
     from mocap_gym.bench.reference import align_references
 
@@ -162,8 +165,10 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
     for key, g in per.groupby(level=group):
         best = g["error"].idxmin()[-1]
         b = g.xs(best, level="treatment").iloc[0]
-        ratio = b["error"] / b["hold"]
-        if ratio <= SHOWN_RATIO:
+        ratio = b["error"] / b["hold"] if b["hold"] > 0 else float("nan")
+        if not b["hold"] > 0:
+            verdict = "nothing to track"
+        elif ratio <= SHOWN_RATIO:
             verdict = "shows tracking"
         elif ratio < 1.0:
             verdict = "beaten, not halved"
@@ -177,7 +182,7 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
             best_error_mm=b["error"],
             best_over_hold=ratio,
             optimum_error_mm=optimum[key],
-            optimum_over_hold=optimum[key] / b["hold"],
+            optimum_over_hold=optimum[key] / b["hold"] if b["hold"] > 0 else float("nan"),
             verdict=verdict,
         )
         rows.append(row)
@@ -193,6 +198,12 @@ def _shown_sentence(r: pd.Series, with_protocol: bool = True) -> str:
     )
     if r["verdict"] == "shows tracking":
         return f"- **{where}: shows tracking**: {best}."
+    if r["verdict"] == "nothing to track":
+        return (
+            f"- **{where}: nothing to track**: holding the runs' start pose is exact on these "
+            f"frames (the subject does not move from it); the best tracker, {r['best']}, is "
+            f"{r['best_error_mm']:.1f} mm off."
+        )
     head = (
         "no tracker beats holding still"
         if r["verdict"] == "not beaten"
