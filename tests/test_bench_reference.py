@@ -209,6 +209,16 @@ def test_tracking_shown_by_hand(tmp_path: Path) -> None:
     worse = frames.assign(error_mm=frames["error_mm"] + 10.0)
     again = tracking_shown_table(worse, refs).set_index("sequence")
     assert again.loc["wave", "verdict"] == "not beaten"
+    assert walk["best_fits_truth"] == pytest.approx(1.0)  # fitness 0.1 <= the truth's 0.1
+    # the optimum allows halving: the estimates' fit says which part falls short
+    near = refs.assign(optimum_error_mm=refs["optimum_error_mm"] / 4.0)
+    md = "\n".join(tracking_shown_section(frames, near, tmp_path))
+    assert "not the search, keeps them from the truth" in md and "falls short" not in md
+    loose = frames.assign(fitness=np.where(frames["frame"] == 0, 0.2, 0.05))  # worse on frame 0
+    shown = tracking_shown_table(loose, near).set_index("sequence")
+    assert shown.loc["wave", "best_fits_truth"] == pytest.approx(0.5)
+    md = "\n".join(tracking_shown_section(frames.assign(fitness=0.3), near, tmp_path))
+    assert "worse than the true pose on 100% of the frames: the search is what falls short" in md
     still = refs.assign(hold_error_mm=0.0)  # a subject that never leaves the start pose
     md = "\n".join(tracking_shown_section(frames, still, tmp_path))
     assert md.count("nothing to track") == 2 and "inf" not in md and "nan" not in md

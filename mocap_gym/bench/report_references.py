@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from mocap_gym.bench import stats as st
@@ -133,7 +134,9 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
     ``frames``: valid result frames with a ``treatment`` column; ``refs``:
     :func:`mocap_gym.bench.reference.reference_table`. Columns: ``frames`` (tracked frames
     with a valid error), ``hold_error_mm``, ``best`` (the treatment of lowest mean error over
-    those frames), ``best_error_mm``, ``best_over_hold``, ``optimum_error_mm`` (the fitness's
+    those frames), ``best_error_mm``, ``best_over_hold``, ``best_fits_truth`` (the share of its
+    frames whose estimate fits the masks at least as well as the true pose; NaN without a true
+    pose), ``optimum_error_mm`` (the fitness's
     optimum near the truth, NaN if not computed) and ``optimum_over_hold``, ``verdict`` (``shows
     tracking``: best / hold at most :data:`SHOWN_RATIO`; ``beaten, not halved``; ``not beaten``;
     ``nothing to track``: holding still is exact on those frames).
@@ -142,7 +145,8 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
 
     cols = [
         "layout", "budget", "sequence", "protocol", "frames", "hold_error_mm", "best",
-        "best_error_mm", "best_over_hold", "optimum_error_mm", "optimum_over_hold", "verdict",
+        "best_error_mm", "best_over_hold", "best_fits_truth", "optimum_error_mm",
+        "optimum_over_hold", "verdict",
     ]  # fmt: skip
     r, keys = align_references(frames, refs)
     m = frames.merge(r, on=keys, how="inner")
@@ -154,11 +158,14 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
     if "optimum_error_mm" not in m.columns:
         m = m.assign(optimum_error_mm=float("nan"))
     m["protocol"] = m["protocol"].fillna("").astype(str)
+    truth = m["truth_fitness"] if "truth_fitness" in m.columns else pd.Series(np.nan, m.index)
+    m["_fits"] = np.where(truth.notna(), (m["fitness"] <= truth).astype(float), np.nan)
     group = ["layout", "budget", "sequence", "protocol"]
     per = m.groupby([*group, "treatment"]).agg(
         frames=("error_mm", "size"),
         error=("error_mm", "mean"),
         hold=("hold_error_mm", "mean"),
+        fits=("_fits", "mean"),
     )
     optimum = m.drop_duplicates([*group, "frame"]).groupby(group)["optimum_error_mm"].mean()
     rows = []
@@ -181,6 +188,7 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
             best=best,
             best_error_mm=b["error"],
             best_over_hold=ratio,
+            best_fits_truth=b["fits"],
             optimum_error_mm=optimum[key],
             optimum_over_hold=optimum[key] / b["hold"] if b["hold"] > 0 else float("nan"),
             verdict=verdict,
@@ -210,21 +218,31 @@ def _shown_sentence(r: pd.Series, with_protocol: bool = True) -> str:
         else ("every tracker's error is above half of holding still")
     )
     line = f"- **{where}: {head}**: {best}."
-    opt = r["optimum_error_mm"]
+    opt, fits = r["optimum_error_mm"], r["best_fits_truth"]
     if pd.notna(opt):
         line += (
             f" The fitness's own optimum near the truth is {opt:.1f} mm off "
             f"({r['optimum_over_hold']:.2f} of holding still)"
         )
         if r["optimum_over_hold"] > SHOWN_RATIO:
-            line += (
+            return line + (
                 ": with these masks and this tracking model no search can be expected to halve "
                 "holding still here; the sequence moves too little for them, so read the "
-                "comparison of the algorithms on the other sequences"
+                "comparison of the algorithms on the other sequences."
             )
-        else:
-            line += ": the fitness allows better, so the search is what falls short"
         line += "."
+    if pd.notna(fits) and fits >= 0.5:
+        line += (
+            f" {r['best']}'s estimates fit the masks at least as well as the true pose on "
+            f"{fits:.0%} of the frames: the fitness (the masks' errors, the tracking model's "
+            "shape), not the search, keeps them from the truth, and more evaluations will not "
+            "remove that."
+        )
+    elif pd.notna(fits):
+        line += (
+            f" {r['best']}'s estimates fit the masks worse than the true pose on {1 - fits:.0%} "
+            "of the frames: the search is what falls short."
+        )
     return line
 
 
