@@ -122,3 +122,16 @@ def test_sequence_floors(capsys):
     assert "| S2_gesturing | 13.6 |" in out and "optimum / hold" in out
     with pytest.raises(SystemExit, match="none of them"):
         load("sequence_floors").main(["--sequences", "S9_flying"])
+
+
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.name)
+def test_example_grids_load(path):
+    from mocap_gym.bench.grid import Grid
+
+    grid = Grid.load(path)
+    assert grid.protocols and grid.algorithms
+    if any(s.startswith("./") for s in map(str, grid.sequences)):
+        return  # a recording its comments say how to build: its runs need that folder
+    runs = grid.runs()
+    assert runs and len({r.run_id for r in runs}) == len(runs)
+    assert all(r.protocol in {p.name for p in grid.protocols} for r in runs)
