@@ -136,10 +136,10 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
     with a valid error), ``hold_error_mm``, ``best`` (the treatment of lowest mean error over
     those frames), ``best_error_mm``, ``best_over_hold``, ``best_fits_truth`` (the share of its
     frames whose estimate fits the masks at least as well as the true pose; NaN without a true
-    pose), ``optimum_error_mm`` (the fitness's
-    optimum near the truth, NaN if not computed) and ``optimum_over_hold``, ``verdict`` (``shows
-    tracking``: best / hold at most :data:`SHOWN_RATIO`; ``beaten, not halved``; ``not beaten``;
-    ``nothing to track``: holding still is exact on those frames).
+    pose), ``optimum_error_mm`` (the fitness's optimum near the truth, NaN if not computed),
+    ``optimum_over_hold`` and ``verdict`` (``shows tracking``: best / hold at most
+    :data:`SHOWN_RATIO`; ``beaten, not halved``; ``not beaten``; ``nothing to track``: holding
+    still is exact on those frames).
     """
     from mocap_gym.bench.reference import align_references
 
@@ -215,7 +215,7 @@ def _shown_sentence(r: pd.Series, with_protocol: bool = True) -> str:
     head = (
         "no tracker beats holding still"
         if r["verdict"] == "not beaten"
-        else ("every tracker's error is above half of holding still")
+        else "every tracker's error is above half of holding still"
     )
     line = f"- **{where}: {head}**: {best}."
     opt, fits = r["optimum_error_mm"], r["best_fits_truth"]
