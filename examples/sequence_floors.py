@@ -23,7 +23,7 @@ from mocap_gym.tracking.optimum import OPTIMUM_EVALUATIONS
 
 
 def floors(name: str, layout: str, geometry: str, every: int, seed: int, evaluations: int) -> dict:
-    """``{"sequence", "hold_mm", "optimum_mm", "optimum_over_hold", "searched"}`` of one sequence."""
+    """One sequence: ``sequence``, ``hold_mm``, ``optimum_mm``, ``optimum_over_hold``, ``searched``."""
     problem = SequenceProblem(get_sequence(name), layout=layout, geometry=geometry)
     hold = float(np.nanmean(hold_baseline(problem)))
     opt = optimum_baseline(problem, every=every, seed=seed, evaluations=evaluations)

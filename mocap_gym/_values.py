@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["real_array", "real_number"]
+__all__ = ["integer", "real_array", "real_number"]
 
 #: numpy dtype kinds accepted as real numbers: signed/unsigned integers and floats.
 _REAL_KINDS = "iuf"
@@ -104,3 +104,10 @@ def real_number(value: Any, what: str, *, positive: bool = False) -> float:
     if positive and not x > 0:
         raise ValueError(f"{what} must be positive, got {x}")
     return x
+
+
+def integer(value: Any, what: str, minimum: int) -> int:
+    """An integer argument ``>= minimum`` (not a bool, not a float such as 3.5 or 3.0)."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ValueError(f"{what} must be an integer >= {minimum}, got {value!r}")
+    return int(value)

@@ -22,9 +22,9 @@ optimum_error_mm  eq. 20 error of the *fitness's optimum near the truth*: the be
                   long search started at the reachable truth
                   (:func:`mocap_gym.tracking.optimum.optimum_baseline`), on at most
                   :data:`OPTIMUM_FRAMES` tracked frames spread evenly (every k-th from the
-                  first; NaN on the others, and without a true pose). What the fitness itself costs: more evaluations do not remove it,
-                  and where it is close to ``hold_error_mm`` the sequence leaves no room to
-                  show tracking
+                  first; NaN on the others, and without a true pose). What the fitness
+                  itself costs: more evaluations do not remove it, and where it is close to
+                  ``hold_error_mm`` the sequence leaves no room to show tracking
 optimum_fitness   fitness of that optimum (at most ``truth_fitness``)
 ================  =============================================================================
 
@@ -152,10 +152,10 @@ def reference_table(
     One row per (sequence, layout, protocol, frame) over the frames the grid tracks; the held
     pose is the one those runs start from (:func:`mocap_gym.tracking.tracker.start_pose`).
     ``optimum_frames``: search the fitness's optimum on at most this many tracked frames of each
-    sequence, spread evenly (None or 0: not at all, the optimum columns NaN). Protocols that score alike (fitness kind and geometry)
-    share one computation. A sequence that cannot be loaded, or two runs of one (sequence,
-    layout) with different source, backend, resolution, tracking model or frames, raise
-    ``ValueError``.
+    sequence, spread evenly (None or 0: not at all, the optimum columns NaN). Protocols that
+    score alike (fitness kind and geometry) share one computation. A sequence that cannot be
+    loaded, or two runs of one (sequence, layout) with different source, backend, resolution,
+    tracking model or frames, raise ``ValueError``.
     """
     from mocap_gym.bench.runner import cached_tracking
 

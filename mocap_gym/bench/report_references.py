@@ -141,60 +141,48 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
     :data:`SHOWN_RATIO`; ``beaten, not halved``; ``not beaten``; ``nothing to track``: holding
     still is exact on those frames).
     """
-    from mocap_gym.bench.reference import align_references
+    from mocap_gym.bench.reference import compare_with_references
 
     cols = [
         "layout", "budget", "sequence", "protocol", "frames", "hold_error_mm", "best",
         "best_error_mm", "best_over_hold", "best_fits_truth", "optimum_error_mm",
         "optimum_over_hold", "verdict",
     ]  # fmt: skip
-    r, keys = align_references(frames, refs)
-    m = frames.merge(r, on=keys, how="inner")
-    m = m[m["error_mm"].notna() & m["hold_error_mm"].notna()]
-    if m.empty:
+    by_protocol = ["protocol"] if "protocol" in frames.columns else []
+    group = ["layout", "budget", "sequence", *by_protocol]
+    per = compare_with_references(frames, refs, by=(*group, "treatment"))
+    if per.empty:
         return pd.DataFrame(columns=cols)
-    if "protocol" not in m.columns:
-        m = m.assign(protocol="")
-    if "optimum_error_mm" not in m.columns:
-        m = m.assign(optimum_error_mm=float("nan"))
-    m["protocol"] = m["protocol"].fillna("").astype(str)
-    truth = m["truth_fitness"] if "truth_fitness" in m.columns else pd.Series(np.nan, m.index)
-    m["_fits"] = np.where(truth.notna(), (m["fitness"] <= truth).astype(float), np.nan)
-    group = ["layout", "budget", "sequence", "protocol"]
-    per = m.groupby([*group, "treatment"]).agg(
-        frames=("error_mm", "size"),
-        error=("error_mm", "mean"),
-        hold=("hold_error_mm", "mean"),
-        fits=("_fits", "mean"),
+    best = per.loc[per.groupby(group, sort=True)["mean_error_mm"].idxmin()].reset_index(drop=True)
+    if "optimum_error_mm" in refs.columns:
+        where = ["layout", "sequence", *by_protocol]
+        optimum = tracked_references(frames, refs).groupby(where)["optimum_error_mm"].mean()
+        best = best.merge(optimum.reset_index(), on=where, how="left")
+    else:
+        best["optimum_error_mm"] = np.nan
+    hold = best["mean_hold_error_mm"].where(best["mean_hold_error_mm"] > 0)
+    ratio = best["mean_error_mm"] / hold
+    verdict = np.select(
+        [hold.isna(), ratio <= SHOWN_RATIO, ratio < 1.0],
+        ["nothing to track", "shows tracking", "beaten, not halved"],
+        "not beaten",
     )
-    optimum = m.drop_duplicates([*group, "frame"]).groupby(group)["optimum_error_mm"].mean()
-    rows = []
-    for key, g in per.groupby(level=group):
-        best = g["error"].idxmin()[-1]
-        b = g.xs(best, level="treatment").iloc[0]
-        ratio = b["error"] / b["hold"] if b["hold"] > 0 else float("nan")
-        if not b["hold"] > 0:
-            verdict = "nothing to track"
-        elif ratio <= SHOWN_RATIO:
-            verdict = "shows tracking"
-        elif ratio < 1.0:
-            verdict = "beaten, not halved"
-        else:
-            verdict = "not beaten"
-        row = dict(zip(group, key, strict=True))
-        row.update(
-            frames=int(b["frames"]),
-            hold_error_mm=b["hold"],
-            best=best,
-            best_error_mm=b["error"],
-            best_over_hold=ratio,
-            best_fits_truth=b["fits"],
-            optimum_error_mm=optimum[key],
-            optimum_over_hold=optimum[key] / b["hold"] if b["hold"] > 0 else float("nan"),
-            verdict=verdict,
-        )
-        rows.append(row)
-    return pd.DataFrame(rows, columns=cols)
+    out = best.rename(
+        columns={
+            "mean_hold_error_mm": "hold_error_mm",
+            "treatment": "best",
+            "mean_error_mm": "best_error_mm",
+            "fits_as_well_as_truth": "best_fits_truth",
+        }
+    ).assign(
+        best_over_hold=ratio,
+        optimum_over_hold=best["optimum_error_mm"] / hold,
+        verdict=verdict,
+    )
+    if not by_protocol:
+        out["protocol"] = ""
+    out["protocol"] = out["protocol"].fillna("").astype(str)
+    return out[cols]
 
 
 def _shown_sentence(r: pd.Series, with_protocol: bool = True) -> str:

@@ -1,4 +1,4 @@
-"""The fitness's own optimum near the truth: how close to the truth any search can be expected to end.
+"""The fitness's own optimum near the truth: how close to it any search can be expected to end.
 
 A tracker's error has two sources: the *search* (its budget did not find the fitness's optimum)
 and the *fitness* (the optimum is not at the true pose: the masks' errors, the tracking model's
@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mocap_gym._values import integer
 from mocap_gym.datasets.sequence import Sequence
 from mocap_gym.problem import SequenceProblem, frame_indices, frame_rng, start_pose
 
@@ -84,12 +85,6 @@ class OptimumBaseline:
         return float(self.error_mm[ok].mean()) if ok.any() else float("nan")
 
 
-def _check_count(name: str, value, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
 def frame_optimum(
     tracking: SequenceProblem,
     t: int,
@@ -106,8 +101,8 @@ def frame_optimum(
     """
     import cma
 
-    evaluations = _check_count("evaluations", evaluations, 2)
-    popsize = _check_count("popsize", popsize, 2)
+    evaluations = integer(evaluations, "evaluations", 2)
+    popsize = integer(popsize, "popsize", 2)
     seq = tracking.sequence
     t = seq._check_frame(int(t))
     if seq.poses is None or not seq.valid[t] or not np.all(np.isfinite(seq.poses[t])):
@@ -169,7 +164,7 @@ def optimum_baseline(
     ``evaluations`` fitness evaluations. Frames without a valid truth give NaN. The DOF outside
     the layout stay at the start pose of ``frames``, as a track holds them.
     """
-    every = _check_count("every", every, 1)
+    every = integer(every, "every", 1)
     tracking = (
         sequence if isinstance(sequence, SequenceProblem) else SequenceProblem(sequence, layout)
     )

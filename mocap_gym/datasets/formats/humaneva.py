@@ -61,7 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from mocap_gym._values import real_array, real_number
+from mocap_gym._values import integer, real_array, real_number
 from mocap_gym.body.skeleton import MARKERS
 from mocap_gym.datasets.background import BackgroundModel
 from mocap_gym.datasets.sequence import Sequence, lru_get
@@ -413,13 +413,6 @@ def _rough_initial_pose(markers: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return pose
 
 
-def _count(value: Any, what: str, minimum: int) -> int:
-    """An integer argument ``>= minimum`` (not a bool, not a float such as 3.5)."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ValueError(f"{what} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
 def load_humaneva(
     root: str | os.PathLike[str],
     subject: str = "S1",
@@ -475,12 +468,12 @@ def load_humaneva(
     unknown = [c for c in cameras if c not in CAMERAS]
     if unknown:
         raise ValueError(f"unknown HumanEva-I cameras {unknown}; expected some of {CAMERAS}")
-    start_frame = _count(start_frame, "start_frame", minimum=0)
+    start_frame = integer(start_frame, "start_frame", minimum=0)
     if n_frames is not None:
-        n_frames = _count(n_frames, "n_frames", minimum=1)
+        n_frames = integer(n_frames, "n_frames", minimum=1)
     if ofs_index_base not in (0, 1) or isinstance(ofs_index_base, bool):
         raise ValueError(f"ofs_index_base must be 0 or 1, got {ofs_index_base!r}")
-    trial = _count(trial, "trial", minimum=0)
+    trial = integer(trial, "trial", minimum=0)
     stem = f"{action}_{trial}"
     # ---------------------------------------------------------------- mocap
     c3d_path = sdir / "Mocap_Data" / f"{stem}.c3d"
