@@ -51,6 +51,7 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
+from numba import njit
 from scipy.optimize import brentq
 
 from optimizers.checks import as_choice, as_int, as_real, as_spread
@@ -78,6 +79,87 @@ def _weights(energies: np.ndarray, beta: float) -> np.ndarray:
     return w / w.sum()
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _block_sum(a: np.ndarray, lo: int, n: int) -> float:
+    """numpy's sum of ``a[lo:lo + n]`` for ``n <= 128``: 8 running sums, combined in pairs."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    m = n - n % 8
+    while i < m:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True, nogil=True)
+def _pairwise_sum(a: np.ndarray) -> float:
+    """``a.sum()`` of a contiguous float64 array as numpy computes it (pairwise summation:
+    halves, rounded down to a multiple of 8, until a block of at most 128), to the last bit.
+    Written with an explicit stack (numba caches no recursive function)."""
+    # (lo, n, state) frames; state 0: not split yet, 1: left half done
+    los = np.empty(64, dtype=np.int64)
+    ns = np.empty(64, dtype=np.int64)
+    left = np.empty(64)
+    state = np.zeros(64, dtype=np.int64)
+    los[0], ns[0], state[0] = 0, a.size, 0
+    top = 0
+    result = 0.0
+    while top >= 0:
+        n = ns[top]
+        if n <= 128:
+            result = _block_sum(a, los[top], n)
+            top -= 1
+            # hand the result to the parent frame
+            while top >= 0:
+                if state[top] == 0:
+                    left[top] = result
+                    state[top] = 1
+                    n2 = ns[top] // 2
+                    n2 -= n2 % 8
+                    los[top + 1], ns[top + 1], state[top + 1] = los[top] + n2, ns[top] - n2, 0
+                    top += 1
+                    break
+                result = left[top] + result
+                top -= 1
+            continue
+        n2 = n // 2
+        n2 -= n2 % 8
+        los[top + 1], ns[top + 1], state[top + 1] = los[top], n2, 0
+        top += 1
+    return result
+
+
+@njit(cache=True, nogil=True)
+def _survival_of_exp(x: np.ndarray, finite: np.ndarray) -> float:
+    """``survival_rate_of(_weights(...))`` from ``x = exp(-β e)``: zero where ``e`` is inf,
+    normalise, normalise again, ``1 / (N Σ w²)`` — numpy's operations in numpy's order."""
+    n = x.size
+    w = np.where(finite, x, 0.0)
+    w = w / _pairwise_sum(w)
+    s = _pairwise_sum(w)
+    if s <= 0:
+        return 0.0
+    w = w / s
+    return 1.0 / (n * _pairwise_sum(w * w))
+
+
 def find_beta(energies: np.ndarray, survival_rate: float) -> float:
     """The ``β >= 0`` for which the weights ``exp(-β e_i)`` have the given survival rate (eq. 8).
 
@@ -99,8 +181,12 @@ def find_beta(energies: np.ndarray, survival_rate: float) -> float:
     if scale <= 0.0:
         return 0.0
 
+    # survival_rate_of(_weights(e, β)), ~15 times per call: numpy's exp (the same values as in
+    # _weights), then the normalisations and sums compiled, in numpy's order (_pairwise_sum)
+    zeroed = np.where(finite, e, 0.0)
+
     def gap(t: float) -> float:
-        return survival_rate_of(_weights(e, np.exp(t) / scale)) - survival_rate
+        return _survival_of_exp(np.exp(-(np.exp(t) / scale) * zeroed), finite) - survival_rate
 
     lo, hi = -30.0, 40.0
     if gap(lo) <= 0.0:

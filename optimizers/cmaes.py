@@ -49,6 +49,9 @@ The mean starts at ``x0``.
 
 from __future__ import annotations
 
+import copy
+import pickle
+from collections import OrderedDict
 from collections.abc import Sequence
 from types import MappingProxyType
 from typing import Any
@@ -65,11 +68,61 @@ __all__ = ["CMAES"]
 class _GeneratorRandn:
     """Picklable ``randn(*shape)`` for pycma, drawing from a numpy Generator."""
 
-    def __init__(self, rng: np.random.Generator) -> None:
+    def __init__(self, rng: np.random.Generator | None) -> None:
         self.rng = rng
 
     def __call__(self, *shape: int) -> np.ndarray:
         return self.rng.standard_normal(shape)
+
+
+class _StrategyCache:
+    """Built ``CMAEvolutionStrategy`` objects to copy instead of building anew.
+
+    pycma's constructor parses and ``eval``s its option table each time (most of its cost); a
+    strategy deep-copied from one built with the *same* arguments (mean, σ, options: the key is
+    all of them) is the same object, but for its ``randn``, which the copy takes from the new
+    optimizer. A key is kept once it has been asked for twice (a restart's or a warm start's
+    unique mean is not stored); the least recently used of ``size`` keys is dropped.
+    """
+
+    def __init__(self, size: int = 64) -> None:
+        self.size = size
+        self._built: OrderedDict[bytes, tuple[Any, _GeneratorRandn]] = OrderedDict()
+        self._seen: OrderedDict[bytes, None] = OrderedDict()
+
+    def make(self, mean: np.ndarray, sigma: float, opts: dict[str, Any], randn: _GeneratorRandn):
+        import cma
+
+        if "randn" in opts:  # a user's own generator: build as given
+            return cma.CMAEvolutionStrategy(mean, sigma, opts)
+        try:
+            key = pickle.dumps((mean.tobytes(), mean.shape, sigma, sorted(opts.items())))
+        except Exception:  # options a user gave that do not pickle: no cache for them
+            key = None
+        hit = None if key is None else self._built.get(key)
+        if hit is None:
+            if key is None or key not in self._seen:
+                if key is not None:
+                    self._remember(self._seen, key, None)
+                return cma.CMAEvolutionStrategy(mean, sigma, {**opts, "randn": randn})
+            placeholder = _GeneratorRandn(None)
+            hit = (
+                cma.CMAEvolutionStrategy(mean, sigma, {**opts, "randn": placeholder}),
+                placeholder,
+            )
+            self._remember(self._built, key, hit)
+        self._built.move_to_end(key)
+        template, placeholder = hit
+        return copy.deepcopy(template, memo={id(placeholder): randn})
+
+    def _remember(self, table: OrderedDict, key: bytes, value: Any) -> None:
+        table[key] = value
+        table.move_to_end(key)
+        while len(table) > self.size:
+            table.popitem(last=False)
+
+
+_STRATEGIES = _StrategyCache()
 
 
 class CMAES(GenerationalOptimizer):
@@ -148,7 +201,6 @@ class CMAES(GenerationalOptimizer):
         stds = self.sigma0 * self.halfwidth / scale
         opts: dict[str, Any] = {
             "seed": float("nan"),
-            "randn": _GeneratorRandn(self._rng),
             "verbose": -9,
             "verb_log": 0,
             "verb_disp": 0,
@@ -164,7 +216,8 @@ class CMAES(GenerationalOptimizer):
         if self.popsize is not None:
             opts["popsize"] = self.popsize
         opts.update(self.cma_options)
-        return cma.CMAEvolutionStrategy(np.array(mean, dtype=np.float64), scale, opts)
+        randn = _GeneratorRandn(self._rng)
+        return _STRATEGIES.make(np.array(mean, dtype=np.float64), scale, opts, randn)
 
     def _warm_es(self, state: WarmState) -> Any:
         from cma.transformations import DiagonalDecoding

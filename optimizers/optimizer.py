@@ -110,8 +110,9 @@ class Optimizer(abc.ABC):
         self._evaluations = 0
         self._iterations = 0
         self._next_ticket = 0
-        self._pending: dict[bytes, list[int]] = {}
-        self._n_pending = 0
+        # rows asked and not yet told, in the order asked, and their tickets
+        self._pending_rows = np.empty((0, self.dim))
+        self._pending_tickets = np.empty(0, dtype=np.int64)
         self._xbest = np.array(self.x0)
         self._fbest = float("inf")
         self.warm_start = self._check_warm_start(warm_start)
@@ -172,6 +173,10 @@ class Optimizer(abc.ABC):
     def evaluations(self) -> int:
         """Rows told so far."""
         return self._evaluations
+
+    @property
+    def _n_pending(self) -> int:
+        return len(self._pending_tickets)
 
     @property
     def pending(self) -> int:
@@ -254,10 +259,10 @@ class Optimizer(abc.ABC):
                 f"{type(self).__name__}._ask returned {x.shape}, not {(n, self.dim)}"
             )
         x = self._bound(x)
-        for row in x:
-            self._pending.setdefault(row.tobytes(), []).append(self._next_ticket)
-            self._next_ticket += 1
-        self._n_pending += n
+        tickets = np.arange(self._next_ticket, self._next_ticket + n, dtype=np.int64)
+        self._next_ticket += n
+        self._pending_rows = np.concatenate([self._pending_rows, x])
+        self._pending_tickets = np.concatenate([self._pending_tickets, tickets])
         return x
 
     def tell(self, x: Any, losses: Any) -> None:
@@ -279,26 +284,14 @@ class Optimizer(abc.ABC):
         if f.shape != (x.shape[0],):
             raise ValueError(f"losses must have shape ({x.shape[0]},), got {f.shape}")
         x = x + 0.0
-        used: dict[bytes, int] = {}
-        tickets = np.empty(x.shape[0], dtype=np.int64)
-        for i, row in enumerate(x):
-            key = row.tobytes()
-            k = used.get(key, 0)
-            queue = self._pending.get(key, ())
-            if k >= len(queue):
-                raise ValueError(
-                    f"row {i} of x was never asked (or is told twice); tell exactly the rows "
-                    "returned by ask(), unmodified"
-                )
-            tickets[i] = queue[k]
-            used[key] = k + 1
+        told = _match_pending(self._pending_rows, x)
+        tickets = self._pending_tickets[told]
         f = np.where(np.isfinite(f), f, np.inf)
         self._check_losses(f)
-        for key, k in used.items():
-            del self._pending[key][:k]
-            if not self._pending[key]:
-                del self._pending[key]
-        self._n_pending -= x.shape[0]
+        keep = np.ones(len(self._pending_tickets), dtype=bool)
+        keep[told] = False
+        self._pending_rows = self._pending_rows[keep]
+        self._pending_tickets = self._pending_tickets[keep]
         self._evaluations += x.shape[0]
         self._iterations += 1
         i = int(np.argmin(f))
@@ -387,6 +380,38 @@ class Optimizer(abc.ABC):
             f"{type(self).__name__}(dim={self.dim}, budget={self.budget}, "
             f"evaluations={self._evaluations}, fbest={self._fbest:.6g})"
         )
+
+
+def _match_pending(pending: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Indices into ``pending`` (P, D) of the told rows ``x`` (n, D), one pending row each.
+
+    A row asked several times is matched to its copies in the order they were asked. The
+    common case, ``x`` being the first ``n`` pending rows in order, is one comparison; any
+    other order is matched by sorting (no loop over rows). ValueError for a row that was
+    never asked, or is told more often than it was asked.
+    """
+    n = len(x)
+    if n <= len(pending) and np.array_equal(x, pending[:n]):
+        return np.arange(n)
+    both = np.concatenate([pending, x])
+    _, key = np.unique(both, axis=0, return_inverse=True)
+    key = key.reshape(-1)
+    kp, kx = key[: len(pending)], key[len(pending) :]
+    by_p = np.argsort(kp, kind="stable")  # equal rows stay in the order asked
+    first = np.searchsorted(kp[by_p], kx, side="left")
+    count = np.searchsorted(kp[by_p], kx, side="right") - first
+    by_x = np.argsort(kx, kind="stable")
+    sorted_x = kx[by_x]
+    starts = np.searchsorted(sorted_x, sorted_x, side="left")
+    occurrence = np.empty(n, dtype=np.int64)
+    occurrence[by_x] = np.arange(n) - starts  # k-th copy of its row within x
+    bad = np.flatnonzero(occurrence >= count)
+    if bad.size:
+        raise ValueError(
+            f"row {int(bad[0])} of x was never asked (or is told twice); tell exactly the rows "
+            "returned by ask(), unmodified"
+        )
+    return by_p[first + occurrence]
 
 
 def _losses(losses: Any) -> np.ndarray:

@@ -210,6 +210,10 @@ class FrameProblem:
                 f"start_pose must be a finite (51,) full pose, got {self.start_pose.shape}"
             )
         self.sequence_problem.sequence._check_frame(self.frame)
+        lay = self.sequence_problem.layout
+        # what to_full adds each candidate to: the layout's DOF of the start pose, and its radii
+        self._start_dofs = lay.from_full(self.start_pose)
+        self._index, self._radius = lay.index, lay.radius
         self.fg = self.sequence_problem.foreground(self.frame)
         # reference value, not counted in the budget
         self.start_fitness = float(self.fitness_of(self.start_pose[None])[0])
@@ -231,9 +235,13 @@ class FrameProblem:
 
     def to_full(self, x: np.ndarray) -> np.ndarray:
         """Normalised candidates (N, D) (1 = the search radius) → full poses (N, 51)."""
-        lay = self.sequence_problem.layout
         x = np.asarray(x, dtype=np.float64)
-        return lay.to_full(lay.from_full(self.start_pose) + x * lay.radius, base=self.start_pose)
+        if x.ndim != 2 or x.shape[1] != self.dim:
+            raise ValueError(f"candidates must have shape (N, {self.dim}), got {x.shape}")
+        full = np.empty((len(x), 51))
+        full[:] = self.start_pose
+        full[:, self._index] = self._start_dofs + x * self._radius
+        return full
 
     def to_normalised(self, full: np.ndarray) -> np.ndarray:
         """Full poses (N, 51) → normalised coordinates (N, D) around this frame's start pose."""
@@ -243,26 +251,28 @@ class FrameProblem:
 
     def check_candidates(self, x) -> np.ndarray:
         """``x`` as an (n, D) float64 array; a ValueError says what was wrong."""
-        lay = self.sequence_problem.layout
         arr = np.asarray(x)
-        if arr.dtype.kind not in "biuf" or arr.dtype.kind == "b":
+        if arr.dtype.kind not in "iuf":
             raise ValueError(
-                f"candidates must be a real (n, {self.dim}) array (layout {lay.name}), got "
-                f"dtype {arr.dtype}"
+                f"candidates must be a real (n, {self.dim}) array (layout "
+                f"{self.sequence_problem.layout.name}), got dtype {arr.dtype}"
             )
-        arr = arr.astype(np.float64)
+        arr = np.asarray(arr, dtype=np.float64)
         if arr.ndim != 2 or arr.shape[1] != self.dim:
             raise ValueError(
                 f"candidates must be an (n, {self.dim}) array in [-1, 1] (layout "
-                f"{lay.name}), got shape {arr.shape}"
+                f"{self.sequence_problem.layout.name}), got shape {arr.shape}"
             )
-        if not np.all(np.isfinite(arr)):
+        if not arr.size:
+            return arr
+        # one pass: the largest |x| is NaN or inf exactly when some value is
+        top = float(np.abs(arr).max())
+        if not np.isfinite(top):
             raise ValueError("candidates contain NaN or infinite values")
-        if self.bounded:
-            if arr.size and np.any(np.abs(arr) > 1.0 + 1e-12):
+        if self.bounded and top > 1.0:
+            if top > 1.0 + 1e-12:
                 raise ValueError(
-                    "candidates must lie in the normalised box [-1, 1]; "
-                    f"max |x| = {np.abs(arr).max():.4g}"
+                    f"candidates must lie in the normalised box [-1, 1]; max |x| = {top:.4g}"
                 )
             arr = np.clip(arr, -1.0, 1.0)
         return arr
