@@ -25,6 +25,23 @@ instead of the single particle ``x0``: its first layer resamples them by their w
 diffuses them by ``spread0`` as above (for PSAPF: the first layer of each partition diffuses
 that partition's DOF; DOF in no partition keep their carried values).
 
+Two named variants follow the authors' C++ code (``eyeguas/mmocap``,
+``src/algorithms/ann/annealedpfparallel.cpp``; see ``docs/protocols.md``):
+
+* ``beta_rule="lagged_search"``: the first layer of a run (of each partition, for PSAPF) weights
+  with ``β = 1``; every later layer uses the ``β`` fitted on the *previous* layer's losses by
+  :func:`lagged_beta_search` (steps of 10 from the previous ``β``, reversed and halved on a worse
+  survival rate, stopping within 0.1 of the target). The default, ``"exact"``, solves eq. 8 on
+  the layer's own losses.
+* ``diffusion="capped_moments"``: after the first layer, each coordinate is diffused by its own
+  std ``s_j = clip(10 · E[a_j²] / D_m − (E[a_j] / D_m)², 0, c_j)`` instead of eq. 6, with
+  ``a = moment_unit · (x − moment_origin)`` the coordinate in the code's units (rad, m) about
+  its zero, ``E`` the weighted mean over the resampled particles (weighted again by their
+  weights), ``D_m = moment_dim`` (the code's particle size: 51) and the cap ``c`` the first
+  layer's noise (``spread0``). It is the code's "variance" used as a standard deviation, so a
+  coordinate far from zero (``|a| > sqrt(c · D_m / 10)``) is diffused by the cap, one near zero
+  by about ``10 a² / D_m``. ``noise_scale`` and ``min_spread`` do not enter it.
+
 Knobs: ``survival_rate`` (``0.05 .. 0.95``). :meth:`APF.spread`: the particles' mean
 per-dimension standard deviation (unweighted) in half-widths.
 
@@ -53,12 +70,17 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq
 
-from optimizers.checks import as_choice, as_int, as_real, as_spread
+from optimizers.checks import as_choice, as_int, as_real, as_spread, real_array
 from optimizers.generational import GenerationalOptimizer
 from optimizers.initial import nominal_spread, population_spread
 from optimizers.warm import Knob, WarmState
 
-__all__ = ["APF", "find_beta", "survival_rate_of"]
+__all__ = ["APF", "BETA_RULES", "DIFFUSIONS", "find_beta", "lagged_beta_search", "survival_rate_of"]
+
+#: how each layer's β is chosen: eq. 8 on the layer's own losses, or the authors' code's rule
+BETA_RULES = ("exact", "lagged_search")
+#: how particles are diffused after a run's first layer: eq. 6, or the authors' code's rule
+DIFFUSIONS = ("covariance", "capped_moments")
 
 
 def survival_rate_of(weights: np.ndarray) -> float:
@@ -111,6 +133,55 @@ def find_beta(energies: np.ndarray, survival_rate: float) -> float:
     return float(np.exp(t) / scale)
 
 
+def _survival_at(energies: np.ndarray, beta: float) -> float:
+    """Survival rate of the weights ``exp(-β e)`` (``e`` inf: weight 0), for any real ``β``."""
+    finite = np.isfinite(energies)
+    if not finite.any():
+        return 0.0
+    lw = np.where(finite, -beta * np.where(finite, energies, 0.0), -np.inf)
+    w = np.exp(lw - lw[finite].max())
+    return survival_rate_of(w)
+
+
+def lagged_beta_search(
+    energies: np.ndarray,
+    beta: float,
+    survival_rate: float,
+    *,
+    step: float = 10.0,
+    tolerance: float = 0.1,
+    max_steps: int = 50,
+) -> float:
+    """The ``β`` the authors' code fits for the next layer (``annealedpfparallel.cpp``,
+    ``getOptimalExp``), on this layer's ``(N,)`` energies ``e_i`` (weights ``exp(-β e_i)``).
+
+    If the survival rate at ``beta`` is closer to the target than at ``beta + step``, ``beta`` is
+    kept. Otherwise the search walks from ``beta + step`` by ``step``; a move that worsens the
+    distance to the target reverses the direction and halves the step; it stops once the best
+    distance is within ``tolerance`` or after ``max_steps`` moves, returning the best ``β`` seen.
+    """
+    e = np.asarray(energies, dtype=np.float64)
+
+    def miss(b: float) -> float:
+        return abs(_survival_at(e, b) - survival_rate)
+
+    up = miss(beta + step)
+    if miss(beta) < up:
+        return float(beta)
+    current = best = beta + step
+    best_miss, sign = up, 1.0
+    moves = 0
+    while best_miss > tolerance and moves < max_steps:
+        current += sign * step
+        m = miss(current)
+        if m > best_miss:
+            sign, step = -sign, 0.5 * step
+        elif m < best_miss:
+            best_miss, best = m, current
+        moves += 1
+    return float(best)
+
+
 def _split(total: int, parts: int, base: int | None = None) -> list[int]:
     """``parts`` sizes summing to ``total``: ``base`` each (default ``total // parts``), the rest
     spread one by one from the last part backwards."""
@@ -138,6 +209,11 @@ class APF(GenerationalOptimizer):
             ``(D,)`` (default 0.5).
         init: ``"gaussian"`` (default: std ``spread0``) or ``"uniform"`` (``x0 ± spread0``).
         weighting: ``"power"`` (``(1 - f)^β``, losses must be in ``[0, 1]``) or ``"boltzmann"``.
+        beta_rule: ``"exact"`` (default, eq. 8) or ``"lagged_search"`` (see the module docstring).
+        diffusion: ``"covariance"`` (default, eq. 6) or ``"capped_moments"`` (module docstring).
+        moment_origin, moment_unit, moment_dim: the zero (box coordinates, float or ``(D,)``;
+            default 0), the code's units per box unit (float or ``(D,)``, > 0; default 1) and
+            ``D_m`` (default ``D``) of ``diffusion="capped_moments"``; only with it.
         boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
 
     Attributes:
@@ -168,9 +244,18 @@ class APF(GenerationalOptimizer):
         spread0: float | Sequence[float] = 0.5,
         init: str = "gaussian",
         weighting: str = "power",
+        beta_rule: str = "exact",
+        diffusion: str = "covariance",
+        moment_origin: float | Sequence[float] | None = None,
+        moment_unit: float | Sequence[float] | None = None,
+        moment_dim: int | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(dim, **kwargs)
+        self.beta_rule = as_choice("beta_rule", beta_rule, BETA_RULES)
+        self.diffusion = as_choice("diffusion", diffusion, DIFFUSIONS)
+        self._moments = self._moment_options(moment_origin, moment_unit, moment_dim)
+        self._next_beta = 1.0
         self._blocks = self._partition_blocks()
         layers = as_int("layers", layers, low=1)
         stages = layers * len(self._blocks)
@@ -216,6 +301,59 @@ class APF(GenerationalOptimizer):
         """The blocks of DOF indices, one APF run each in turn (APF: one block with every DOF)."""
         return [np.arange(self.dim)]
 
+    def _moment_options(
+        self, origin: Any, unit: Any, moment_dim: Any
+    ) -> tuple[np.ndarray, np.ndarray, int] | None:
+        """``(origin, unit, D_m)`` of ``diffusion="capped_moments"``; refused without it."""
+        if self.diffusion != "capped_moments":
+            given = [
+                k
+                for k, v in (
+                    ("moment_origin", origin),
+                    ("moment_unit", unit),
+                    ("moment_dim", moment_dim),
+                )
+                if v is not None
+            ]
+            if given:
+                raise ValueError(
+                    f"{', '.join(given)} only apply to diffusion='capped_moments'; got "
+                    f"diffusion={self.diffusion!r}"
+                )
+            return None
+        if origin is None:
+            o = np.zeros(self.dim)
+        else:
+            o = real_array("moment_origin", origin)
+            try:
+                o = np.broadcast_to(o, (self.dim,)).astype(np.float64)
+            except ValueError:
+                raise ValueError(
+                    f"moment_origin must be a float or have shape ({self.dim},), got {o.shape}"
+                ) from None
+            if not np.all(np.isfinite(o)):
+                raise ValueError(f"moment_origin must be finite, got {o.tolist()}")
+        u = (
+            np.ones(self.dim)
+            if unit is None
+            else as_spread("moment_unit", unit, self.dim, positive=True)
+        )
+        d = self.dim if moment_dim is None else as_int("moment_dim", moment_dim, low=1)
+        return o, u, d
+
+    def _moment_std(self, p: np.ndarray, w: np.ndarray, block: np.ndarray) -> np.ndarray:
+        """``(k,)`` the diffusion std (box units) of ``diffusion="capped_moments"`` over ``block``
+        from the resampled particles ``p`` ``(n, k)`` and their weights ``w`` ``(n,)``."""
+        assert self._moments is not None
+        origin, unit, d = self._moments
+        u = unit[block]
+        a = u * (p - origin[block])
+        total = w.sum()
+        w = w / total if total > 0 else np.full(w.size, 1.0 / w.size)
+        m1, m2 = w @ a, w @ (a * a)
+        cap = self.spread0[block] * self.halfwidth[block] * u
+        return np.clip(10.0 * m2 / d - (m1 / d) ** 2, 0.0, cap) / u
+
     @property
     def survival_rate(self) -> float:
         """Target survival rate ``δ`` in ``(0, 1]`` for the next layers' ``β``."""
@@ -255,6 +393,10 @@ class APF(GenerationalOptimizer):
         if self._stage_first[k]:
             x[:, block] = self._initial_cloud(n, x[:, block], self.spread0, self.init, block)
             return x
+        if self.diffusion == "capped_moments":
+            std = self._moment_std(x[:, block], self._w[idx], block)
+            x[:, block] += self._rng.standard_normal((n, block.size)) * std
+            return x
         # N(0, Σ) with Σ = Σ_j w_j d_j d_jᵀ, sampled as Σ_j z_j sqrt(w_j) d_j, z ~ N(0, 1)
         p = self._particles[:, block]
         mean = self._w @ p
@@ -278,6 +420,11 @@ class APF(GenerationalOptimizer):
         if not finite.any():
             beta = 0.0
             w = np.full(x.shape[0], 1.0 / x.shape[0])
+        elif self.beta_rule == "lagged_search":
+            first = self._stage_first[min(self.generation, len(self._stage_first) - 1)]
+            beta = 1.0 if first else self._next_beta
+            w = _weights(np.where(finite, e - e[finite].min(), np.inf), beta)
+            self._next_beta = lagged_beta_search(e, beta, self._survival_rate)
         else:
             beta = find_beta(e, self._survival_rate)
             w = _weights(np.where(finite, e - e[finite].min(), np.inf), beta)

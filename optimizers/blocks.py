@@ -10,8 +10,11 @@ import numpy as np
 __all__ = ["apportion", "as_blocks"]
 
 
-def as_blocks(blocks: Any, dim: int, *, what: str = "blocks") -> list[np.ndarray]:
-    """Validate a sequence of DOF index blocks: non-empty int arrays in ``[0, dim)``, disjoint."""
+def as_blocks(
+    blocks: Any, dim: int, *, what: str = "blocks", overlap: bool = False
+) -> list[np.ndarray]:
+    """Validate a sequence of DOF index blocks: non-empty int arrays in ``[0, dim)``, each without
+    a repeated index, and disjoint unless ``overlap`` (PSAPF may anneal a partition twice)."""
     if isinstance(blocks, str | bytes):
         raise ValueError(f"{what} must be a sequence of index arrays, got {blocks!r}")
     if isinstance(blocks, np.ndarray) and blocks.ndim == 1:
@@ -28,7 +31,7 @@ def as_blocks(blocks: Any, dim: int, *, what: str = "blocks") -> list[np.ndarray
             raise ValueError(f"{what}[{k}] must be a non-empty 1-D array of ints, got {b!r}")
         if b.min() < 0 or b.max() >= dim:
             raise ValueError(f"{what}[{k}] has indices outside [0, {dim}): {b.tolist()}")
-        dup = seen.intersection(b.tolist())
+        dup = set() if overlap else seen.intersection(b.tolist())
         if dup or len(set(b.tolist())) != b.size:
             raise ValueError(f"{what} must be disjoint; index {sorted(dup or b.tolist())} repeats")
         seen.update(b.tolist())

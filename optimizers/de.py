@@ -48,6 +48,28 @@ member's ``(α_L, α_C)``. The losses are *not* carried (they belong to the prev
 warm-started optimizer's first generation is the carried population itself, evaluated afresh,
 after which the run goes on as usual. ``popsize`` must match the carried population.
 
+Named variants that follow the authors' C++ code (``eyeguas/mmocap``,
+``src/algorithms/de/de_d40_mm.h``; see ``docs/protocols.md``):
+
+* ``crossover="exponential"`` (both schemes): from a uniformly drawn coordinate, copy the donor's
+  coordinates one after the other (cyclically) while ``U(0, 1) < CR``, at most ``D``: about
+  ``CR / (1 - CR)`` coordinates (9 for CR = 0.9), none with probability ``1 - CR``. The default
+  ``"binomial"`` is eq. 16.
+* ``replacement="better"``: a trial replaces its receiving vector only if strictly better
+  (``<``); the default ``"not_worse"`` is ``<=``.
+* ``last_generation="discard"``: a generation that spends the rest of the budget is evaluated but
+  not merged into the population, and :meth:`~_DEBase.recommend` is the best member of the
+  population (the code's estimate: the best of the final population). Default ``"keep"``.
+* ``mating="nass"`` (:class:`DE`): the population sorted by loss, the placing vector is drawn
+  uniformly from the best ``N_P`` (it may be the receiving vector itself); the leading pool is
+  the best ``N_L`` and the correcting pool the worst ``N_C``, each without the placing vector;
+  each member carries two integers ``nass`` (leading, correcting), 0 at the start, which the
+  placing vector's values give to the trial after a random walk of -1, 0 or +1 (each 1/3) kept
+  in ``[-4, 4]``; with ``|nass|`` limited to the pool's size - 1, ``nass > 0`` draws ``nass``
+  pool members at random and takes the one closest to the placing vector in L1 distance,
+  ``nass < 0`` the farthest of ``-nass``, ``nass = 0`` one at random. The default ``"rank"`` is
+  the α rule above.
+
 Knobs: ``F`` (``0.05 .. 1.5``) and ``CR`` (``0 .. 1``).
 """
 
@@ -58,18 +80,47 @@ from typing import Any
 
 import numpy as np
 
-from optimizers.checks import as_int, as_real
+from optimizers.checks import as_choice, as_int, as_real
 from optimizers.generational import GenerationalOptimizer
 from optimizers.initial import InitialDistribution, population_spread
 from optimizers.warm import Knob, WarmState
 
-__all__ = ["DE", "DERand1Bin"]
+__all__ = ["CROSSOVERS", "DE", "LAST_GENERATIONS", "MATINGS", "REPLACEMENTS", "DERand1Bin"]
+
+CROSSOVERS = ("binomial", "exponential")
+REPLACEMENTS = ("not_worse", "better")
+LAST_GENERATIONS = ("keep", "discard")
+MATINGS = ("rank", "nass")
 
 
 def _pick_uniform(mask: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """For each row of the ``(N, N)`` bool ``mask``, a uniformly drawn column where it is True."""
     keys = np.where(mask, rng.random(mask.shape), -1.0)
     return np.argmax(keys, axis=1)
+
+
+def _exponential_mask(rng: np.random.Generator, n: int, d: int, cr: float) -> np.ndarray:
+    """``(n, d)`` bool: the coordinates an exponential crossover takes from the donor (see the
+    module docstring): a run of ``L`` cyclically consecutive ones from a uniform start, ``L`` the
+    number of draws ``U(0, 1) < CR`` before the first that is not, at most ``d``."""
+    fails = rng.random((n, d)) >= cr
+    length = np.where(fails.any(axis=1), np.argmax(fails, axis=1), d)
+    start = rng.integers(d, size=n)
+    offset = (np.arange(d)[None, :] - start[:, None]) % d
+    return offset < length[:, None]
+
+
+def _pick_assortative(
+    pool: np.ndarray, nass: np.ndarray, dist: np.ndarray, rng: np.random.Generator
+) -> np.ndarray:
+    """For each row, a column of the bool ``pool`` by the code's integer assortative mating:
+    ``|nass|`` (at least 1) pool members drawn at random, the closest (``nass > 0``) or the
+    farthest (``nass < 0``) by ``dist``."""
+    keys = np.where(pool, rng.random(pool.shape), np.inf)
+    order = np.argsort(np.argsort(keys, axis=1, kind="stable"), axis=1, kind="stable")
+    drawn = order < np.maximum(np.abs(nass), 1)[:, None]
+    score = np.where(nass[:, None] < 0, -dist, dist)
+    return np.argmin(np.where(drawn, score, np.inf), axis=1)
 
 
 def _pick_ranked(mask: np.ndarray, dist: np.ndarray, alpha: np.ndarray) -> np.ndarray:
@@ -99,9 +150,15 @@ class _DEBase(InitialDistribution, GenerationalOptimizer):
         popsize: int = 10,
         F: float = 0.5,
         CR: float = 0.9,
+        crossover: str = "binomial",
+        replacement: str = "not_worse",
+        last_generation: str = "keep",
         **kwargs: Any,
     ) -> None:
         super().__init__(dim, **kwargs)
+        self.crossover = as_choice("crossover", crossover, CROSSOVERS)
+        self.replacement = as_choice("replacement", replacement, REPLACEMENTS)
+        self.last_generation = as_choice("last_generation", last_generation, LAST_GENERATIONS)
         self.popsize = as_int("popsize", popsize, low=4)
         self.F = F
         self.CR = CR
@@ -133,6 +190,15 @@ class _DEBase(InitialDistribution, GenerationalOptimizer):
     def population(self) -> np.ndarray | None:
         """``(N, D)`` current population (``None`` before the first generation is told)."""
         return None if self._pop is None else self._pop.copy()
+
+    def recommend(self) -> np.ndarray:
+        """``(D,)`` the best row told; with ``last_generation="discard"``, the best member of the
+        population (``x0`` before the first generation is told)."""
+        if self.last_generation == "keep":
+            return super().recommend()
+        if self._pop is None or self._fit is None:
+            return np.array(self.x0)
+        return self._pop[int(np.argmin(self._fit))].copy()
 
     def mean(self) -> np.ndarray:
         """``(D,)`` the population's mean (before the first generation is told: ``x0``, or the
@@ -168,6 +234,8 @@ class _DEBase(InitialDistribution, GenerationalOptimizer):
 
     def _crossover(self, target: np.ndarray, donor: np.ndarray) -> np.ndarray:
         n, d = target.shape
+        if self.crossover == "exponential":
+            return np.where(_exponential_mask(self._rng, n, d, self._CR), donor, target)
         cross = self._rng.random((n, d)) <= self._CR
         cross[np.arange(n), self._rng.integers(d, size=n)] = True
         return np.where(cross, donor, target)
@@ -185,6 +253,14 @@ class _DEBase(InitialDistribution, GenerationalOptimizer):
             self._pop, self._fit = x.copy(), losses.copy()
             return
         assert self._fit is not None
+        if self.last_generation == "discard" and self.evaluations >= self.budget:
+            return
+        if self.replacement == "better":
+            better = (losses < self._fit) & np.isfinite(losses)
+            self._pop[better] = x[better]
+            self._fit[better] = losses[better]
+            self._accepted(better)
+            return
         better = (losses <= self._fit) & np.isfinite(losses)
         self._pop[better] = x[better]
         self._fit[better] = losses[better]
@@ -220,11 +296,13 @@ class DE(_DEBase):
     Args:
         popsize: N (default 10). n_placing, n_leading, n_correcting: N_P, N_L, N_C (default 5).
         F: 0.5. CR: 0.9. alpha_sigma: std of the random alteration of α (default 0.1).
-        spread0, init: see the module docstring.
+        mating: ``"rank"`` (default, α) or ``"nass"`` (the authors' code; module docstring).
+        crossover, replacement, last_generation, spread0, init: see the module docstring.
         boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
 
     Attributes:
         alphas: ``(N, 2)`` each member's ``(α_L, α_C)``.
+        nass: ``(N, 2)`` each member's integer ``(nass_L, nass_C)`` (``mating="nass"``).
     """
 
     name = "de"
@@ -237,9 +315,11 @@ class DE(_DEBase):
         n_leading: int = 5,
         n_correcting: int = 5,
         alpha_sigma: float = 0.1,
+        mating: str = "rank",
         **kwargs: Any,
     ) -> None:
         super().__init__(dim, **kwargs)
+        self.mating = as_choice("mating", mating, MATINGS)
         self.n_placing, self.n_leading, self.n_correcting = (
             as_int(label, v, low=1, high=self.popsize)
             for label, v in (
@@ -256,11 +336,43 @@ class DE(_DEBase):
             if np.any(self.alphas < 0) or np.any(self.alphas > 1):
                 raise ValueError("corrupt WarmState for 'de': alphas must be in [0, 1]")
         self._trial_alphas: np.ndarray | None = None
+        self.nass = np.zeros((self.popsize, 2), dtype=np.int64)
+        if self.warm_start is not None and "nass" in self.warm_start.payload:
+            self.nass = self.warm_start.array("nass", (self.popsize, 2)).astype(np.int64)
+        self._trial_nass: np.ndarray | None = None
 
     def _warm_extra(self) -> dict[str, Any]:
+        if self.mating == "nass":
+            return {"alphas": self.alphas.copy(), "nass": self.nass.astype(np.float64)}
         return {"alphas": self.alphas.copy()}
 
+    def _nass_donors(self) -> np.ndarray:
+        """The donors of ``mating="nass"`` (see the module docstring)."""
+        assert self._pop is not None and self._fit is not None
+        n, rng = self.popsize, self._rng
+        order = np.argsort(self._fit, kind="stable")
+        pop = self._pop[order]  # by loss, best first; row i of the result serves member i
+        ranks = np.arange(n)
+        placing = rng.integers(self.n_placing, size=n)
+        walk = rng.integers(3, size=(n, 2)) - 1
+        nass = np.clip(self.nass[order[placing]] + walk, -4, 4)
+        not_placing = ranks[None, :] != placing[:, None]
+        lead_pool = (ranks < self.n_leading)[None, :] & not_placing
+        corr_pool = (ranks >= n - self.n_correcting)[None, :] & not_placing
+        dist = np.abs(pop[placing][:, None, :] - pop[None, :, :]).sum(axis=2)
+        picks = []
+        for k, pool in enumerate((lead_pool, corr_pool)):
+            empty = ~pool.any(axis=1)  # a pool of only the placing vector: the rest of them
+            pool[empty] = not_placing[empty]
+            room = pool.sum(axis=1) - 1
+            limited = np.clip(nass[:, k], -room, room)
+            picks.append(_pick_assortative(pool, limited, dist, rng))
+        self._trial_nass = nass
+        return pop[placing] + self._F * (pop[picks[0]] - pop[picks[1]])
+
     def _donors(self) -> np.ndarray:
+        if self.mating == "nass":
+            return self._nass_donors()
         assert self._pop is not None and self._fit is not None
         n, pop = self.popsize, self._pop
         ids = np.arange(n)
@@ -292,5 +404,9 @@ class DE(_DEBase):
         return pop[p] + self._F * (pop[lead] - pop[corr])
 
     def _accepted(self, better: np.ndarray) -> None:
+        if self.mating == "nass":
+            assert self._trial_nass is not None
+            self.nass[better] = self._trial_nass[better]
+            return
         assert self._trial_alphas is not None
         self.alphas[better] = self._trial_alphas[better]

@@ -21,6 +21,9 @@ by the first two rules.
 ``"mean"`` the inner optimizer's :meth:`~optimizers.base.Optimizer.mean` (CMA-ES's mean, APF's
 weighted mean, ...). The mean is not evaluated (that would cost budget): in the keep rule its
 loss is read as the step's ``fbest``, the best loss the step's distribution reached.
+``"recommend"`` the inner optimizer's own :meth:`~optimizers.base.Optimizer.recommend` (DE with
+``last_generation="discard"``: the best of its final population, as the authors' H-DE installs,
+``src/algorithms/de/dehumanparttracker.cpp``); its loss, too, is read as the step's ``fbest``.
 
 **Budget split** (``split``): ``None`` or ``"even"`` gives every step ``budget // steps``, the
 remainder one evaluation each to the last steps; ``"dof"`` weights the steps by their block sizes;
@@ -71,7 +74,7 @@ __all__ = ["KEEP_RULES", "SPLITS", "STEP_ESTIMATES", "Hierarchical", "apportion"
 
 InnerFactory = Callable[..., Optimizer]
 KEEP_RULES = ("if_not_worse", "if_better", "always")
-STEP_ESTIMATES = ("best", "mean")
+STEP_ESTIMATES = ("best", "mean", "recommend")
 SPLITS = ("even", "dof", "adaptive")
 
 #: set by :mod:`optimizers.registry` (which imports this module, never the other way round):
@@ -99,7 +102,7 @@ class Hierarchical(Optimizer):
         f0: the loss of ``x0`` when the caller knows it (e.g. the start pose's fitness, computed
             outside the budget): the keep rule's first reference.
         keep: ``"if_not_worse"`` (default), ``"if_better"`` or ``"always"``.
-        step_estimate: ``"best"`` (default) or ``"mean"``.
+        step_estimate: ``"best"`` (default), ``"mean"`` or ``"recommend"``.
         patience: generations without improvement that end a step under ``split="adaptive"``.
         warm_start: a state of :meth:`warm_state` (same blocks, same inner name).
 
@@ -330,7 +333,10 @@ class Hierarchical(Optimizer):
         else:
             keep = True
         if keep:
-            est = r.xbest if self.step_estimate == "best" else self.inner.mean()
+            if self.step_estimate == "recommend":
+                est = self.inner.recommend()
+            else:
+                est = r.xbest if self.step_estimate == "best" else self.inner.mean()
             self._current[self.blocks[self.step]] = est
             self._current_f = f
         self.step_results.append((self.step, f, keep))

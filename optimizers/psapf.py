@@ -6,7 +6,8 @@ Source: J. Bandouch, F. Engstler and M. Beetz, "Evaluation of hierarchical sampl
 :class:`~optimizers.apf.APF` with partitions: both are built by one construction.
 
 The search space is partitioned into blocks of DOF indices (``partitions``, in order; default the
-whole space as one block, which is plain :class:`~optimizers.apf.APF`). An APF of ``L`` layers
+whole space as one block, which is plain :class:`~optimizers.apf.APF`). Partitions may overlap or
+repeat (the authors' code anneals the left arm twice, ``src/algorithms/ann/psapf.cpp``). An APF of ``L`` layers
 runs in each partition in turn: a layer diffuses only its partition's DOF, the particle set (all
 DOF) is carried on, and weighted resampling links consecutive layers and partitions. The first
 layer of a partition diffuses it by ``spread0`` around the carried particles (its DOF have not
@@ -35,7 +36,7 @@ class PSAPF(APF):
     """APF run partition after partition (see the module docstring).
 
     Args:
-        partitions: sequence of ``(k,)`` int arrays of DOF indices, disjoint, in order
+        partitions: sequence of ``(k,)`` int arrays of DOF indices, in order; they may overlap
             (default: one block with every DOF).
         layers, particles, survival_rate, noise_scale, min_spread, spread0, init, weighting,
             boundary, warm_start: as :class:`~optimizers.apf.APF`, per partition.
@@ -60,7 +61,7 @@ class PSAPF(APF):
     def _partition_blocks(self) -> list[np.ndarray]:
         if self._partitions_option is None:
             return super()._partition_blocks()
-        return as_blocks(self._partitions_option, self.dim, what="partitions")
+        return as_blocks(self._partitions_option, self.dim, what="partitions", overlap=True)
 
     @property
     def partitions(self) -> list[np.ndarray]:

@@ -23,6 +23,7 @@ INT_OPTIONS = {
     "n_placing",
     "n_leading",
     "n_correcting",
+    "moment_dim",
 }
 REAL_OPTIONS = {
     "F",
@@ -36,9 +37,27 @@ REAL_OPTIONS = {
     "noise_scale",
     "min_spread",
     "alpha_sigma",
+    "moment_origin",
+    "moment_unit",
 }
 SPREAD_OPTIONS = {"sigma0", "spread0"}
-CHOICE_OPTIONS = {"init", "boundary", "weighting"}
+CHOICE_OPTIONS = {
+    "init",
+    "boundary",
+    "weighting",
+    "beta_rule",
+    "diffusion",
+    "crossover",
+    "replacement",
+    "last_generation",
+    "mating",
+}
+#: every value some choice option takes (a random string that happens to be one is skipped)
+VALID_CHOICES = (
+    *("uniform", "gaussian", "clip", "reflect", "none", "power", "boltzmann"),
+    *("exact", "lagged_search", "covariance", "capped_moments", "binomial", "exponential"),
+    *("not_worse", "better", "keep", "discard", "rank", "nass"),
+)
 OTHER_OPTIONS = {"partitions", "cma_options", "warm_start"}
 
 not_a_number = st.one_of(
@@ -103,7 +122,7 @@ def test_real_options_refuse_non_reals_and_non_finite(name, option, value):
 def test_choice_options_refuse_other_values(name, option, value):
     if value is None and _default_is_none(name, option):
         return  # init=None: the algorithm's default
-    if value in ("uniform", "gaussian", "clip", "reflect", "none", "power", "boltzmann"):
+    if value in VALID_CHOICES:
         return
     with pytest.raises(ValueError, match=option):
         optimizers.make(name, dim=D, budget=100, **{option: value})

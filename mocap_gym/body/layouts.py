@@ -86,6 +86,26 @@ PAPER_HIERARCHY: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 
 
+#: The partitions the authors' PSAPF anneals, in order (``src/algorithms/ann/psapf.cpp``): the
+#: global position and the torso and head, the left arm, the right arm, the left arm *again*, the
+#: right knee, the left knee. Hips, wrists and ankles are in none: PSAPF never diffuses them.
+MMOCAP_PSAPF_PARTITIONS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("global_torso_head", ("Root", "BottomSpine", "UpperSpine", "Neck")),
+    ("left_arm", ("LShoulder", "LElbow")),
+    ("right_arm", ("RShoulder", "RElbow")),
+    ("left_arm_again", ("LShoulder", "LElbow")),
+    ("right_knee", ("RKnee",)),
+    ("left_knee", ("LKnee",)),
+)
+
+#: PSAPF partition sets by name: ``"hierarchy"`` (None: the algorithm's hierarchy, by default the
+#: paper's six steps) or ``"mmocap"`` (:data:`MMOCAP_PSAPF_PARTITIONS`).
+PSAPF_PARTITION_SETS: dict[str, tuple[tuple[str, tuple[str, ...]], ...] | None] = {
+    "hierarchy": None,
+    "mmocap": MMOCAP_PSAPF_PARTITIONS,
+}
+
+
 def full_index(joint: str, axis: str) -> int:
     """Index of ``(joint, axis)`` in the (51,) full pose."""
     if axis in ("tx", "ty", "tz"):
@@ -170,6 +190,23 @@ class DofLayout:
             bad = [self.labels[i] for i in np.flatnonzero(seen != 1)]
             raise ValueError(f"hierarchy must cover each DOF exactly once; these are not: {bad}")
         return out
+
+
+def partition_blocks(
+    layout: DofLayout, partitions: tuple[tuple[str, tuple[str, ...]], ...]
+) -> list[np.ndarray]:
+    """Index arrays into ``layout``'s vector, one per partition (empty ones dropped). Unlike
+    :meth:`DofLayout.blocks`, partitions may repeat a DOF or leave one out (PSAPF)."""
+    joint_of = np.array([JOINT_INDEX[j] for j, _ in layout.dofs])
+    out = []
+    for name, joints in partitions:
+        unknown = [j for j in joints if j not in JOINT_INDEX]
+        if unknown:
+            raise ValueError(f"partition {name!r} names unknown joints {unknown}")
+        idx = np.flatnonzero(np.isin(joint_of, [JOINT_INDEX[j] for j in joints]))
+        if idx.size:
+            out.append(idx)
+    return out
 
 
 def get_layout(

@@ -61,6 +61,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from mocap_gym.body.layouts import PSAPF_PARTITION_SETS
+
 __all__ = [
     "FAMILIES",
     "PROTOCOLS",
@@ -95,6 +97,14 @@ ELITISM_COSTS = ("free", "budget")
 CARRIES = ("none", "apf", "all")
 SPLITS = ("even", "dof", "adaptive")
 PREDICTIONS = ("none", "root", "all")
+STEP_ESTIMATES = ("best", "mean", "recommend")
+PARTITION_SETS = tuple(PSAPF_PARTITION_SETS)
+#: families whose rules may name a PSAPF partition set (``default`` stands for ``apf`` when the
+#: protocol gives ``apf`` no rules of its own)
+_PARTITIONED = ("default", "apf")
+#: rule fields that :meth:`SearchRules.to_dict` leaves out while None, so that protocols which do
+#: not set them keep the data (and the run identities) they had before the fields existed
+_OPTIONAL_RULES = ("step_estimate", "partitions")
 
 
 def family_of(optimizer: str) -> str:
@@ -160,6 +170,12 @@ class SearchRules:
         step_keep: hierarchical steps: keep a step's result ``"if_not_worse"`` than the frame's
             best so far, only ``"if_better"``, or ``"always"``.
         options: further optimizer options (names of :func:`optimizers.options_of`).
+        step_estimate: what a hierarchical step installs: ``"best"`` (its best evaluated
+            point), ``"mean"`` (its distribution's centre) or ``"recommend"`` (its optimizer's
+            recommendation); None (default): ``"mean"`` if ``estimate`` is, else ``"best"``.
+        partitions: PSAPF's partition set, a name of :data:`PARTITION_SETS` (``"hierarchy"``:
+            the algorithm's hierarchy; ``"mmocap"``: the authors' code's); None (default): the
+            hierarchy. Only in the ``apf`` (or ``default``) rules.
     """
 
     init: str = "default"
@@ -168,9 +184,15 @@ class SearchRules:
     estimate: str = "recommend"
     step_keep: str = "if_not_worse"
     options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    step_estimate: str | None = None
+    partitions: str | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        if self.step_estimate is not None:
+            _choice("rules.step_estimate", self.step_estimate, STEP_ESTIMATES)
+        if self.partitions is not None:
+            _choice("rules.partitions (a PSAPF partition set)", self.partitions, PARTITION_SETS)
         set_(self, "init", _choice("rules.init", self.init, INITS))
         set_(self, "spread", _spread("rules.spread", self.spread))
         if self.init != "default" and self.spread is None:
@@ -196,6 +218,7 @@ class SearchRules:
             "estimate": self.estimate,
             "step_keep": self.step_keep,
             "options": dict(self.options),
+            **{k: getattr(self, k) for k in _OPTIONAL_RULES if getattr(self, k) is not None},
         }
 
 
@@ -284,6 +307,11 @@ class Protocol:
                 raise _bad("rules", "families among " + ", ".join(FAMILIES), fam)
             if not isinstance(r, SearchRules):
                 raise _bad(f"rules.{fam}", "SearchRules", r)
+            if r.partitions is not None and fam not in _PARTITIONED:
+                raise ValueError(
+                    f"protocol rules.{fam}.partitions: a PSAPF partition set applies to the "
+                    f"apf family only (rules.apf or rules.default), not to {fam!r}"
+                )
             rules[fam] = r
         rules.setdefault("default", SearchRules())
         set_(self, "rules", MappingProxyType(rules))
@@ -384,17 +412,25 @@ PAPER = Protocol(
 )
 
 #: The authors' code (``utils/gummocap_test_humantracker.cpp`` and the trackers under
-#: ``src/algorithms``), read for facts. Its defaults: one search radius for every coordinate,
-#: 0.05 (rad and m: so 0.05 rad and 50 mm); CMA-ES σ = 0.01 absolute (= 0.2 radius); PSO
-#: vmax 0.025 (= 0.5 radius), positions previous + radius·N(0, 1); DE uniform in the box, walls
-#: reflect; APF particles carried over, first layer diffused by 2° / 10 mm; fitness XOR.
+#: ``src/algorithms``), read for facts (``docs/protocols.md`` cites each file). Its defaults: one
+#: search radius for every coordinate, 0.05 (rad and m: so 0.05 rad and 50 mm); CMA-ES σ = 0.01
+#: absolute (= 0.2 radius), H-CMAES installing each step's best evaluated point; PSO vmax 0.025
+#: absolute = 0.5 radius = 0.25 of the box width (our ``vmax`` unit), positions previous +
+#: radius·N(0, 1), H-PSO reporting the pose after the six steps; DE uniform in the box, walls
+#: reflect, exponential crossover, integer ``nass`` mating, strict replacement, the last
+#: generation not merged, H-DE reporting the pose after the six steps; APF particles carried
+#: over, first layer diffused by 2° / 10 mm, β = 1 then the lagged step search, capped-moment
+#: diffusion; PSAPF's own six partitions; fitness XOR.
 MMOCAP = Protocol(
     name="mmocap",
     description=(
         "the authors' C++ code (eyeguas/mmocap): one radius 0.05 (rad, m) for every coordinate, "
-        "CMA-ES sigma 0.01 unbounded with the final mean as estimate, PSO previous + radius N(0,1) "
-        "unbounded, DE uniform in the box with reflection, APF particles carried over (2 deg / "
-        "10 mm first diffusion), no start-pose elitism, XOR fitness"
+        "CMA-ES sigma 0.01 unbounded with the final mean as estimate (H-CMAES: each step's best), "
+        "PSO previous + radius N(0,1) unbounded with vmax 0.025, DE uniform in the box with "
+        "reflection, exponential crossover, nass mating and strict replacement, H-DE and H-PSO "
+        "reporting the pose after the six steps, APF particles carried over (2 deg / 10 mm first "
+        "diffusion, lagged beta search, capped-moment diffusion), PSAPF's own partitions, no "
+        "start-pose elitism, XOR fitness"
     ),
     rotation_radius=0.05,
     translation_radius=50.0,
@@ -406,18 +442,34 @@ MMOCAP = Protocol(
     rules={
         "default": SearchRules(step_keep="always"),
         "cmaes": SearchRules(
-            init="gaussian", spread=0.2, boundary="none", estimate="mean", step_keep="if_better"
+            init="gaussian",
+            spread=0.2,
+            boundary="none",
+            estimate="mean",
+            step_keep="if_better",
+            step_estimate="best",
         ),
         "pso": SearchRules(
             init="gaussian",
             spread=1.0,
             boundary="none",
-            estimate="best",
+            estimate="recommend",
             step_keep="always",
-            options={"vmax": 0.5},
+            options={"vmax": 0.25},
         ),
         "de": SearchRules(
-            init="uniform", spread=1.0, boundary="reflect", estimate="best", step_keep="always"
+            init="uniform",
+            spread=1.0,
+            boundary="reflect",
+            estimate="recommend",
+            step_keep="always",
+            step_estimate="recommend",
+            options={
+                "crossover": "exponential",
+                "mating": "nass",
+                "replacement": "better",
+                "last_generation": "discard",
+            },
         ),
         "apf": SearchRules(
             init="gaussian",
@@ -425,6 +477,8 @@ MMOCAP = Protocol(
             boundary="none",
             estimate="mean",
             step_keep="always",
+            options={"beta_rule": "lagged_search", "diffusion": "capped_moments", "moment_dim": 51},
+            partitions="mmocap",
         ),
     },
 )

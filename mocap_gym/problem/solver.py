@@ -127,6 +127,11 @@ class FrameSolver:
         self._history: list[np.ndarray] = []  # recent estimates, for prediction
         self._last_frame: int | None = None
         self.options = self._optimizer_options()
+        if self.options.get("diffusion") == "capped_moments" and self.spec.hierarchical:
+            raise ValueError(
+                f"{self.spec.label!r}: diffusion='capped_moments' takes its moments over the whole "
+                "pose and does not apply to a hierarchical run's steps; run 'apf' or 'psapf'"
+            )
         # validate the optimizer and its options now, not in the first frame
         self._make(np.random.default_rng(0), None, None)
 
@@ -178,8 +183,29 @@ class FrameSolver:
             else:
                 self.unapplied.append(f"boundary={rules.boundary}")
         opts.update(rules.options)
+        if base == "psapf" and rules.partitions not in (None, "hierarchy"):
+            from mocap_gym.body.layouts import PSAPF_PARTITION_SETS, partition_blocks
+
+            sets = PSAPF_PARTITION_SETS[rules.partitions]
+            opts["partitions"] = [b.tolist() for b in partition_blocks(self.sp.layout, sets)]
         opts.update(self.user_options)
         return self.spec.options(self.sp.layout, opts)
+
+    def _frame_options(self, problem: FrameProblem) -> dict[str, Any]:
+        """Options that depend on the frame's start pose: APF's ``diffusion="capped_moments"``
+        takes moments of the coordinates about the zero pose (rest angles, the world origin) in
+        rad and m, as the authors' code does on its absolute particles, so it gets the zero pose
+        in box coordinates and the box unit in rad / m (unless the user's options give them)."""
+        if self.options.get("diffusion") != "capped_moments":
+            return {}
+        lay = self.sp.layout
+        out: dict[str, Any] = {}
+        if "moment_origin" not in self.user_options:
+            out["moment_origin"] = problem.to_normalised(np.zeros(51))[0]
+        if "moment_unit" not in self.user_options:
+            translation = np.array([axis[0] == "t" for _, axis in lay.dofs])
+            out["moment_unit"] = np.where(translation, lay.radius / 1000.0, lay.radius)
+        return out
 
     def _hierarchy_kwargs(self, start_fitness: float | None) -> dict[str, Any]:
         if not self.spec.hierarchical:
@@ -189,17 +215,26 @@ class FrameSolver:
             out["f0"] = start_fitness
         if self.rules.step_keep != "if_not_worse":
             out["keep"] = self.rules.step_keep
-        if self.rules.estimate == "mean":
+        if self.rules.step_estimate is not None:
+            out["step_estimate"] = self.rules.step_estimate
+        elif self.rules.estimate == "mean":
             out["step_estimate"] = "mean"
         if p.split != "even":
             out["split"] = p.split
         return out
 
-    def _make(self, rng: np.random.Generator, start_fitness: float | None, warm):
+    def _make(
+        self,
+        rng: np.random.Generator,
+        start_fitness: float | None,
+        warm,
+        frame_options: dict[str, Any] | None = None,
+    ):
         import optimizers
 
         dim = self.sp.layout.dim
         extra = {"warm_start": warm} if warm is not None else {}
+        extra.update(frame_options or {})
         return optimizers.make(
             self.spec.base,
             lower=-np.ones(dim),
@@ -260,7 +295,7 @@ class FrameSolver:
                 problem.to_normalised(start[None])[0] - problem.to_normalised(old_start[None])[0]
             )
             warm = state.recentred(offset) if np.any(offset) else state
-        opt = self._make(rng, f0, warm)
+        opt = self._make(rng, f0, warm, self._frame_options(problem))
         return problem, opt
 
     def finished(self, problem: FrameProblem, opt) -> bool:
