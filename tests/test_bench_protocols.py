@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from mocap_gym.bench import stats as st
+from mocap_gym.bench.findings import verdict_flips
 from mocap_gym.bench.report import write_report
 from tests.bench_synthetic import SYNTHETIC_MEANS, synthetic_results
 
@@ -147,3 +148,34 @@ def test_report_has_the_protocols_against_the_baseline_section(tmp_path: Path) -
     assert "## Protocols against the baseline" in md and "Baseline: `fair`" in md
     t = pd.read_csv(tmp_path / "tables" / "protocols.csv")
     assert set(t["protocol"]) == {"paper"} and "all" in set(t["algorithm"])
+
+
+# ------------------------------------------------------------- which choices flip a verdict
+def test_verdict_flips_name_the_protocol_choices_that_differ(by_protocol) -> None:
+    from mocap_gym.problem import PROTOCOLS
+
+    table, _ = by_protocol
+    flips = verdict_flips(table)
+    assert flips[
+        ["finding", "protocol_a", "verdict_a", "protocol_b", "verdict_b"]
+    ].values.tolist() == [["hierarchical_beats_holistic", "fair", "contradicted", "paper", "holds"]]
+    choices = flips["choices"].iloc[0].split("; ")
+    assert "elitism: 'all' → 'hierarchical'" in choices
+    assert "elitism_cost: 'budget' → 'free'" in choices
+    assert "rules.cmaes.spread: 0.1 → 1.0" in choices  # fair's default rule, paper's CMA-ES one
+    assert not any(c.startswith(("name", "description")) for c in choices)
+    assert flips["n_choices"].iloc[0] == len(choices)
+    # a protocol whose content is unknown here, and a table where nothing flips
+    custom = verdict_flips(table, {"paper": PROTOCOLS["paper"]})  # "fair" unknown
+    assert custom["n_choices"].tolist() == [-1]
+    same = table[table["finding"] != "hierarchical_beats_holistic"]
+    assert verdict_flips(same).empty
+
+
+def test_report_lists_the_flipping_choices(tmp_path: Path) -> None:
+    md = write_report(two_protocols(), tmp_path).read_text(encoding="utf-8")
+    assert "### Protocol choices that flip a verdict" in md
+    (row,) = [ln for ln in md.splitlines() if "fair: contradicted → paper: holds" in ln]
+    assert "| hierarchical beats holistic" in row and "elitism: 'all' → 'hierarchical'" in row
+    flips = pd.read_csv(tmp_path / "tables" / "verdict_flips.csv")
+    assert len(flips) == 1 and flips["n_choices"].iloc[0] > 3

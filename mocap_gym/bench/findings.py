@@ -33,6 +33,7 @@ __all__ = [
     "evaluate_findings",
     "findings_by_protocol",
     "paper_pairs",
+    "verdict_flips",
     "wilcoxon_pairs",
 ]
 
@@ -336,3 +337,64 @@ def findings_by_protocol(
     return table.reset_index(drop=True), (
         pd.concat(pairs, ignore_index=True) if pairs else pd.DataFrame()
     )
+
+
+#: verdicts that decide nothing about a protocol: a finding without pairs in it
+_UNTESTED = ("not testable",)
+
+
+def verdict_flips(
+    table: pd.DataFrame, protocols: Mapping[str, object] | None = None
+) -> pd.DataFrame:
+    """Which protocol choices flip a finding's verdict.
+
+    Args:
+        table: the findings of :func:`findings_by_protocol` (one row per finding and protocol).
+        protocols: name → :class:`~mocap_gym.problem.protocol.Protocol` of the protocols in
+            ``table`` (default: the named ones, :data:`mocap_gym.problem.PROTOCOLS`); a name
+            missing from it is a custom protocol whose choices are not known here.
+
+    Returns:
+        One row per finding and pair of protocols (in ``table``'s order) whose tested verdicts
+        differ: ``finding``, ``protocol_a``, ``verdict_a``, ``protocol_b``, ``verdict_b``,
+        ``n_choices`` (how many choices differ; -1: unknown) and ``choices`` (each
+        ``"key: a → b"``, ``"; "``-joined). Empty (with those columns) when no verdict flips.
+    """
+    from mocap_gym.problem.protocol import PROTOCOLS, protocol_differences
+
+    known = PROTOCOLS if protocols is None else protocols
+    columns = [
+        "finding",
+        "protocol_a",
+        "verdict_a",
+        "protocol_b",
+        "verdict_b",
+        "n_choices",
+        "choices",
+    ]
+    rows = []
+    if table is None or table.empty:
+        return pd.DataFrame(columns=columns)
+    for finding in dict.fromkeys(table["finding"]):
+        part = table[(table["finding"] == finding) & ~table["verdict"].isin(_UNTESTED)]
+        recs = list(zip(part["protocol"], part["verdict"], strict=True))
+        for i, (pa, va) in enumerate(recs):
+            for pb, vb in recs[i + 1 :]:
+                if va == vb:
+                    continue
+                a, b = known.get(pa), known.get(pb)
+                diff = protocol_differences(a, b) if a is not None and b is not None else None
+                rows.append(
+                    {
+                        "finding": finding,
+                        "protocol_a": pa,
+                        "verdict_a": va,
+                        "protocol_b": pb,
+                        "verdict_b": vb,
+                        "n_choices": -1 if diff is None else len(diff),
+                        "choices": "unknown (a custom protocol)"
+                        if diff is None
+                        else "; ".join(diff),
+                    }
+                )
+    return pd.DataFrame(rows, columns=columns)

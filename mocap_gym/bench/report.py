@@ -32,6 +32,7 @@ import pandas as pd
 
 from mocap_gym.bench import figures as fig
 from mocap_gym.bench import stats as st
+from mocap_gym.bench.findings import verdict_flips
 from mocap_gym.bench.markdown import fmt_cell as _fmt
 from mocap_gym.bench.markdown import fmt_p as _p
 from mocap_gym.bench.markdown import markdown_table
@@ -366,6 +367,40 @@ def _protocol_findings_section(inp: _Inputs) -> list[str]:
         "`tables/findings.csv`.",
         "",
         markdown_table(wide.fillna("–")),
+        "",
+        *_verdict_flips_lines(table, inp.tables),
+    ]
+
+
+def _verdict_flips_lines(table: pd.DataFrame, tables: Path) -> list[str]:
+    """Which protocol choices flip a finding's verdict; writes ``tables/verdict_flips.csv``."""
+    flips = verdict_flips(table)
+    flips.to_csv(tables / "verdict_flips.csv", index=False)
+    md = ["### Protocol choices that flip a verdict", ""]
+    if flips.empty:
+        return [*md, "No finding's verdict differs between the protocols.", ""]
+    shown = pd.DataFrame(
+        {
+            "verdicts": [
+                f"{r.protocol_a}: {r.verdict_a} → {r.protocol_b}: {r.verdict_b}"
+                for r in flips.itertuples()
+            ],
+            "finding": [st.FINDINGS[k] for k in flips["finding"]],
+            "choices that differ": [
+                c if n <= 8 else f"{n} choices (`tables/verdict_flips.csv`)"
+                for c, n in zip(flips["choices"], flips["n_choices"], strict=True)
+            ],
+        }
+    )
+    return [
+        *md,
+        "Each pair of protocols under which a finding's verdict differs, with the protocol "
+        "choices (fields of `docs/protocols.md`) in which the two differ: one of them, or "
+        "their combination, flips the verdict. All pairs with every choice: "
+        "`tables/verdict_flips.csv`.",
+        "",
+        markdown_table(shown),
+        "",
     ]
 
 

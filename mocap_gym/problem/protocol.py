@@ -71,6 +71,7 @@ __all__ = [
     "family_of",
     "get_protocol",
     "load_protocol",
+    "protocol_differences",
     "protocol_names",
     "resolve_protocol",
 ]
@@ -325,6 +326,10 @@ class Protocol:
         fam = family_of(optimizer)
         return self.rules.get(fam, self.rules["default"])
 
+    def rules_for_family(self, family: str) -> SearchRules:
+        """The :class:`SearchRules` a family gets (its own, else the default)."""
+        return self.rules.get(family, self.rules["default"])
+
     # ----------------------------------------------------------------------------- forms
     def to_dict(self) -> dict[str, Any]:
         """Plain data (JSON/TOML-able), the inverse of :meth:`from_dict`."""
@@ -552,3 +557,27 @@ def resolve_protocol(protocol: str | Protocol | Mapping[str, Any] | None) -> Pro
     raise ValueError(
         f"protocol must be a name, a Protocol, a TOML path or a table, got {type(protocol).__name__}"
     )
+
+
+def _flat(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in data.items():
+        if isinstance(v, Mapping) and v:
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def protocol_differences(a: Protocol, b: Protocol) -> list[str]:
+    """The choices in which two protocols differ, one ``"key: a's value → b's value"`` per
+    choice (name and description left out; a family's rules that one protocol does not give
+    read as its ``default`` rules, which is what they are)."""
+    da, db = a.to_dict(), b.to_dict()
+    for d, p in ((da, a), (db, b)):
+        for fam in set(da["rules"]) | set(db["rules"]):
+            d["rules"].setdefault(fam, p.rules_for_family(fam).to_dict())
+    fa, fb = _flat(da), _flat(db)
+    skip = {"name", "description"}
+    keys = [k for k in dict.fromkeys([*fa, *fb]) if k not in skip]
+    return [f"{k}: {fa.get(k)!r} → {fb.get(k)!r}" for k in keys if fa.get(k) != fb.get(k)]
