@@ -1,7 +1,7 @@
 """``python -m mocap_gym.bench cost``: project a grid's wall time from measured per-frame cost.
 
-Every (algorithm, options, layout, budget) cell of the grid tracks a few frames of one of the
-grid's sequences on this machine (one process, BLAS on one thread, as the bench's workers do);
+Every (protocol, algorithm, options, layout, budget) cell of the grid tracks a few frames of one of
+the grid's sequences, under the cell's protocol, on this machine (one process, BLAS on one thread, as the bench's workers do);
 the median seconds per frame of each cell, times the grid's frames per cell (sequences × seeds ×
 frames per sequence), gives the grid's CPU time, and its wall time on N cores assuming the runs
 spread evenly (they are independent, so the process pool and Dask scale them). Frames per
@@ -23,9 +23,10 @@ from mocap_gym.bench.cli import one_line, positive_int
 
 
 def measure_cells(grid, sample_frames: int = 3, sequence_ref: str | None = None) -> list[dict]:
-    """Median seconds per frame of every (algorithm, options, layout, budget) cell of ``grid``."""
+    """Median seconds per frame of every (protocol, algorithm, options, layout, budget) cell of
+    ``grid``, each tracked under its protocol (radii, fitness, rules)."""
     from mocap_gym.datasets.resolver import load_source
-    from mocap_gym.envs.problem import Tracking
+    from mocap_gym.problem.solver import sequence_problem
     from mocap_gym.tracking.tracker import track
 
     runs = grid.runs()
@@ -37,22 +38,26 @@ def measure_cells(grid, sample_frames: int = 3, sequence_ref: str | None = None)
     if n < 1:
         raise ValueError("sample_frames must be >= 1")
     cells: dict[tuple, dict] = {}
-    trackings: dict[str, Tracking] = {}
+    trackings: dict[tuple, object] = {}
     for r in runs:
-        key = (r.algorithm, r.options, r.layout, r.budget)
+        key = (r.protocol, r.algorithm, r.options, r.layout, r.budget)
         if key in cells:
             continue
-        if r.layout not in trackings:
-            trackings[r.layout] = Tracking(
-                seq, layout=r.layout, backend=r.backend, resolution=r.resolution,
+        proto = r.protocol_object()
+        where = (r.layout, r.protocol)
+        if where not in trackings:
+            trackings[where] = sequence_problem(
+                seq, proto, layout=r.layout, backend=r.backend, resolution=r.resolution,
                 model_subject=r.model_subject,
             )  # fmt: skip
-            track(trackings[r.layout], "random", budget=10, frames=range(1))  # warm-up
+            track(trackings[where], "random", protocol=proto, budget=10, frames=range(1))  # warm-up
         res = track(
-            trackings[r.layout], r.optimizer, json.loads(r.options), budget=r.budget,
-            hierarchy="paper" if r.hierarchical else None, seed=0, frames=range(n),
+            trackings[where], r.optimizer, json.loads(r.options), protocol=proto,
+            budget=r.budget, hierarchy="paper" if r.hierarchical else None, seed=0,
+            frames=range(n),
         )  # fmt: skip
         cells[key] = {
+            "protocol": r.protocol,
             "algorithm": r.algorithm,
             "options": r.options,
             "layout": r.layout,
@@ -123,9 +128,12 @@ def cmd_cost(args: argparse.Namespace) -> int:
         spec = grid.runs()[0]
         fps = len(load_source(spec.source))
     proj = project(grid, cells, fps, args.cores)
-    print(f"{'algorithm':>12} {'layout':>6} {'budget':>6} {'s/frame':>8}")
+    print(f"{'protocol':>12} {'algorithm':>12} {'layout':>6} {'budget':>6} {'s/frame':>8}")
     for c in cells:
-        print(f"{c['algorithm']:>12} {c['layout']:>6} {c['budget']:>6} {c['s_per_frame']:8.3f}")
+        print(
+            f"{c['protocol']:>12} {c['algorithm']:>12} {c['layout']:>6} {c['budget']:>6} "
+            f"{c['s_per_frame']:8.3f}"
+        )
     print(
         f"grid {grid.name!r}: {proj['cells']} cells x {proj['frames_per_cell']} frames "
         f"({proj['sequences']} sequences x {proj['seeds']} seeds x {fps} frames) = "
