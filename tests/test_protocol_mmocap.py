@@ -310,10 +310,11 @@ def test_unknown_variants_list_the_valid_ones():
     bad = get_protocol("mmocap").to_dict()
     bad["rules"]["de"]["options"]["crossover"] = "arithmetic"
     with pytest.raises(ValueError, match="'binomial', 'exponential'"):
-        FrameSolver(sequence_problem_free("39"), "de", 100, Protocol.from_dict(bad))
+        FrameSolver(_layout_only("39"), "de", 100, Protocol.from_dict(bad))
 
 
-def sequence_problem_free(layout):
+def _layout_only(layout):
+    """A stand-in for a SequenceProblem with only the layout (no sequence, no renderer)."""
     from mocap_gym.problem.solver import _LayoutOnly
 
     p = get_protocol("mmocap")
@@ -330,11 +331,11 @@ def test_options_that_do_not_apply_are_refused():
     with pytest.raises(ValueError, match="apf family only"):
         Protocol(name="x", rules={"cmaes": SearchRules(partitions="mmocap")})
     with pytest.raises(ValueError, match="does not apply to a hierarchical"):
-        FrameSolver(sequence_problem_free("39"), "h-apf", 600, "mmocap")
+        FrameSolver(_layout_only("39"), "h-apf", 600, "mmocap")
     # mmocap's DE options are the code's DE's: DE/rand/1/bin under mmocap is refused, not
     # run with some of them dropped
     with pytest.raises(ValueError, match="does not take option"):
-        FrameSolver(sequence_problem_free("39"), "de-rand-1-bin", 100, "mmocap")
+        FrameSolver(_layout_only("39"), "de-rand-1-bin", 100, "mmocap")
 
 
 # ----------------------------------------------------------------------------- paper, fair
