@@ -19,12 +19,19 @@ The mean starts at ``x0``.
   optimizer's :class:`numpy.random.Generator`; pycma's ``seed`` option is set to NaN because a
   seed would make pycma reseed and then use the *global* ``np.random`` state.
 * **Quiet**: ``verbose=-9``, ``verb_log=0``, ``verb_disp=0``: no output, no log files.
-* **Bounds** (``boundary``): ``"clip"`` (default) gives pycma the box as ``bounds`` with its
-  ``BoundTransform`` boundary handler (pycma then also caps each coordinate's std at a third of
-  the box width, its ``maxstd_boundrange``; in 1-D pycma cannot apply that cap, so it is off
-  there). ``"reflect"`` and ``"none"`` run pycma *without* bounds: pycma learns from its own
-  samples; with ``"reflect"`` the rows handed out (and evaluated) are their mirror images in the
-  box, with ``"none"`` the samples themselves.
+* **Bounds** (``boundary``): ``"clip"`` (default) maps each sample into the box with pycma's
+  ``BoundTransform`` (its linear-quadratic box transformation; pycma learns from the samples,
+  the mapped rows are evaluated), and caps each coordinate's std at a third of the box width,
+  as pycma does with bounds (its ``maxstd_boundrange``; in 1-D pycma cannot apply that cap, so
+  it is off there). The adapter applies that map to a whole generation at once (``_LinQuad``,
+  pycma's steps in pycma's order) and hands pycma the same options and samples it would see
+  with ``bounds`` set; with ``bounds``, ``BoundaryHandler``, ``maxstd`` or
+  ``maxstd_boundrange`` among ``cma_options`` pycma handles the box itself. ``"reflect"`` and
+  ``"none"`` run pycma *without* bounds: with ``"reflect"`` the rows handed out (and evaluated)
+  are the samples' mirror images in the box, with ``"none"`` the samples themselves.
+* **Strategy objects**: pycma's constructor parses its whole option table each time; a strategy
+  built with the same arguments as an earlier one (start, σ, every option) is deep-copied from
+  it instead, with the new optimizer's ``randn`` (``_StrategyCache``).
 * **Budget**: a generation is told to pycma only when complete; when the budget ends inside a
   generation only part of it is asked (those rows count for the best-so-far). If pycma's own
   termination criteria fire before the budget is spent (for example ``tolfun`` after
@@ -124,6 +131,58 @@ class _StrategyCache:
 
 _STRATEGIES = _StrategyCache()
 
+#: pycma's default ``maxstd_boundrange`` (``'1/3'``): with bounds, each coordinate's std is
+#: capped at this fraction of the bound range.
+_MAXSTD_BOUNDRANGE = 1 / 3
+#: expert pycma options under which pycma handles the bounds itself, as given
+_EXPERT_BOUNDS = frozenset({"bounds", "BoundaryHandler", "maxstd", "maxstd_boundrange"})
+
+
+class _LinQuad:
+    """pycma's ``BoxConstraintsLinQuadTransformation`` (what ``cma.BoundTransform`` maps a
+    sample into the box with) applied to a whole ``(n, D)`` generation at once.
+
+    pycma maps each row in a Python loop; this takes the same steps, in the same order, with
+    the same operations on every coordinate (the shift into one period, the reflections, the
+    quadratic margins), so the rows are the same to the last bit.
+    """
+
+    def __init__(self, tf: Any, dim: int) -> None:
+        tf.initialize(dim)
+        self.lb, self.ub = (
+            np.asarray(tf._lb, dtype=np.float64),
+            np.asarray(tf._ub, dtype=np.float64),
+        )
+        self.al, self.au = (
+            np.asarray(tf._al, dtype=np.float64),
+            np.asarray(tf._au, dtype=np.float64),
+        )
+
+    def __call__(self, y: np.ndarray) -> np.ndarray:
+        with np.errstate(all="ignore"):  # infinite bounds: the unselected entries may be nan
+            return self._map(np.array(y, dtype=np.float64))
+
+    def _map(self, y: np.ndarray) -> np.ndarray:
+        lb, ub, al, au = self.lb, self.ub, self.al, self.au
+        far = (y < lb - 2 * al - (ub - lb) / 2.0) | (y > ub + 2 * au + (ub - lb) / 2.0)
+        if far.any():
+            r = 2 * (ub - lb + al + au)  # period
+            s = lb - 2 * al - (ub - lb) / 2.0  # start
+            y = np.where(far, y - r * ((y - s) // r), y)
+        up = y > ub + au
+        if up.any():
+            y = np.where(up, y - 2 * (y - ub - au), y)
+        low = y < lb - al
+        if low.any():
+            y = np.where(low, y + 2 * (lb - al - y), y)
+        low = y < lb + al
+        if low.any():
+            y = np.where(low, lb + (y - (lb - al)) ** 2 / 4 / al, y)
+        up = y > ub - au
+        if up.any():
+            y = np.where(up, ub - (y - (ub + au)) ** 2 / 4 / au, y)
+        return y
+
 
 class CMAES(GenerationalOptimizer):
     """CMA-ES (pycma) with the paper's strategy parameters (see the module docstring).
@@ -206,18 +265,31 @@ class CMAES(GenerationalOptimizer):
             "verb_disp": 0,
             "maxfevals": float("inf"),
         }
+        start = np.array(mean, dtype=np.float64)
+        self._repair = None
         if self.boundary == "clip":
-            opts["bounds"] = [self.lower.tolist(), self.upper.tolist()]
-            opts["BoundaryHandler"] = cma.BoundTransform
+            bounds = [self.lower.tolist(), self.upper.tolist()]
             if self.dim == 1:  # pycma cannot cap a 1-D std (its DiagonalDecoding needs D > 1)
                 opts["maxstd"] = float("inf")
+            if _EXPERT_BOUNDS.isdisjoint(self.cma_options):
+                # pycma's BoundTransform, applied here to whole generations (module docstring)
+                bt = cma.BoundTransform(bounds)
+                self._repair = _LinQuad(bt.bounds_tf, self.dim)
+                if self.dim > 1:
+                    opts["maxstd"] = (
+                        bt.get_bounds("upper", self.dim) - bt.get_bounds("lower", self.dim)
+                    ) * _MAXSTD_BOUNDRANGE
+                start = np.asarray(bt.inverse(start), dtype=np.float64)
+            else:
+                opts["bounds"] = bounds
+                opts["BoundaryHandler"] = cma.BoundTransform
         if not np.allclose(stds, 1.0):
             opts["CMA_stds"] = stds.tolist()
         if self.popsize is not None:
             opts["popsize"] = self.popsize
         opts.update(self.cma_options)
         randn = _GeneratorRandn(self._rng)
-        return _STRATEGIES.make(np.array(mean, dtype=np.float64), scale, opts, randn)
+        return _STRATEGIES.make(start, scale, opts, randn)
 
     def _warm_es(self, state: WarmState) -> Any:
         from cma.transformations import DiagonalDecoding
@@ -289,7 +361,8 @@ class CMAES(GenerationalOptimizer):
             self.restarts.append(reasons)
             self.es = self._new_es(np.clip(self._xbest, self.lower, self.upper))
         self._solutions = self.es.ask()
-        return np.array(self._solutions, dtype=np.float64)
+        rows = np.array(self._solutions, dtype=np.float64)
+        return rows if self._repair is None else self._repair(rows)
 
     def _update(self, x: np.ndarray, losses: np.ndarray) -> None:
         f = np.asarray(losses, dtype=np.float64)
