@@ -29,9 +29,14 @@ For the fast backend the pieces are timed as well, per geometry: FK alone (with 
 face planes for ``skinned``), + posing / facing, + contour extraction, projection and scan
 conversion, and the whole kernel (+ span merge and reduction).
 
-``--json FILE`` writes a list of records with the keys ``backend, geometry, width, height,
-cameras, batch, ms_per_eval, evals_per_s, cpu_ms_per_eval, repeats, vs_parts,
-speedup_vs_pyrender, speedup_vs_cv2, note``.
+Then the tracking loop (:mod:`mocap_gym.bench.perf_tracking`): per algorithm and budget, the ms
+a frame takes, the ms of it spent in the fitness, and their ratio, measured in the same run
+(``--no-tracking`` skips it, ``--tracking-only`` runs only it).
+
+``--json FILE`` writes a list of records: the fitness grid's with ``section = "fitness"`` and
+the keys ``backend, geometry, width, height, cameras, batch, ms_per_eval, evals_per_s,
+cpu_ms_per_eval, repeats, vs_parts, speedup_vs_pyrender, speedup_vs_cv2, note``, then the
+tracking loop's with ``section = "tracking"`` (:class:`~mocap_gym.bench.perf_tracking.TrackingRecord`).
 """
 
 from __future__ import annotations
@@ -47,6 +52,8 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+
+from mocap_gym.bench.perf_tracking import ALGORITHMS, SEQUENCE, format_tracking, run_tracking
 
 DEFAULT_BACKENDS = ("fast", "cv2", "pyrender")
 #: Geometries measured per backend (the fast backend draws both; the others the hulls).
@@ -71,6 +78,7 @@ class Record:
     speedup_vs_pyrender: float | None = None
     speedup_vs_cv2: float | None = None
     note: str = ""
+    section: str = "fitness"
 
 
 def limit_threads() -> Any:
@@ -322,36 +330,104 @@ def register_perf(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="workload seed (default 0)")
     p.add_argument("--no-pieces", action="store_true", help="skip the per-stage breakdown")
     p.add_argument("--json", metavar="FILE", help="write the records as a JSON list")
+    p.add_argument("--no-tracking", action="store_true", help="skip the tracking-loop section")
+    p.add_argument("--tracking-only", action="store_true", help="only the tracking-loop section")
+    p.add_argument(
+        "--track-frames", type=int, default=10, help="frames timed per track (default 10)"
+    )
+    p.add_argument(
+        "--track-budgets", default="500,1500", help="evaluations per frame (default 500,1500)"
+    )
+    p.add_argument(
+        "--track-algorithms",
+        default=",".join(ALGORITHMS),
+        help=f"comma-separated algorithms (default the paper's 8: {','.join(ALGORITHMS)})",
+    )
+    p.add_argument(
+        "--track-sequence", default=SEQUENCE, help=f"sequence to track (default {SEQUENCE})"
+    )
     p.set_defaults(func=cmd_perf)
     return p
+
+
+def _tracking_args(args: argparse.Namespace) -> tuple[tuple[str, ...], tuple[int, ...]]:
+    """The tracking section's algorithms and budgets; ValueError for bad ones."""
+    import optimizers
+    from mocap_gym.problem.algorithm import parse_algorithm
+
+    if args.no_tracking and args.tracking_only:
+        raise ValueError("--no-tracking and --tracking-only exclude each other")
+    if isinstance(args.track_frames, bool) or args.track_frames < 1:
+        raise ValueError(f"--track-frames must be an int >= 1, got {args.track_frames}")
+    algorithms = tuple(a.strip() for a in args.track_algorithms.split(",") if a.strip())
+    if not algorithms:
+        raise ValueError("--track-algorithms must name at least one algorithm")
+    for a in algorithms:
+        if parse_algorithm(a, None).base not in optimizers.names():
+            raise ValueError(f"--track-algorithms: unknown algorithm {a!r}")
+    budgets = []
+    for b in args.track_budgets.split(","):
+        try:
+            v = int(b)
+        except ValueError:
+            v = 0
+        if v < 1 or str(v) != b.strip():
+            raise ValueError(
+                f"--track-budgets must be comma-separated ints >= 1, got {args.track_budgets!r}"
+            )
+        budgets.append(v)
+    return algorithms, tuple(budgets)
 
 
 def cmd_perf(args: argparse.Namespace) -> int:
     backends = tuple(b.strip() for b in args.backends.split(",") if b.strip())
     if args.repeats < 1:
-        print(f"--repeats must be >= 1, got {args.repeats}", file=sys.stderr)
+        print(f"error: --repeats must be >= 1, got {args.repeats}", file=sys.stderr)
         return 2
     from mocap_gym.rendering import backends as registered
 
     known = (*registered(), "cv2")
     unknown = [b for b in backends if b not in known]
     if unknown:
-        print(f"unknown backends {unknown}; available: {list(known)}", file=sys.stderr)
+        print(f"error: unknown backends {unknown}; available: {list(known)}", file=sys.stderr)
+        return 2
+    try:
+        algorithms, budgets = _tracking_args(args)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return 2
     _limiter = limit_threads()
-    records, piece_rows = run_perf(
-        backends, repeats=args.repeats, quick=args.quick, seed=args.seed, pieces=not args.no_pieces
-    )
     print(
         f"mocap_gym perf: the env's fitness path (renderer counts + fitness_from_counts), "
         f"one core; "
         f"{platform.processor() or platform.machine()}, python {platform.python_version()}, "
         f"numpy {np.__version__}"
     )
-    print(format_table(records, piece_rows))
+    out: list[dict[str, Any]] = []
+    if not args.tracking_only:
+        records, piece_rows = run_perf(
+            backends,
+            repeats=args.repeats,
+            quick=args.quick,
+            seed=args.seed,
+            pieces=not args.no_pieces,
+        )
+        print(format_table(records, piece_rows))
+        out += [asdict(r) for r in records]
+    if not args.no_tracking:
+        try:
+            tracking = run_tracking(
+                algorithms, budgets, frames=args.track_frames, sequence=args.track_sequence
+            )
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print()
+        print(format_tracking(tracking))
+        out += [asdict(r) for r in tracking]
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump([asdict(r) for r in records], fh, indent=1)
+            json.dump(out, fh, indent=1)
         print(f"wrote {args.json}")
     del _limiter
     return 0
