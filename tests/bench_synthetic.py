@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mocap_gym.bench.grid import FORMAT_VERSION
+from mocap_gym.bench.grid import FORMAT_VERSION, Grid
 from mocap_gym.bench.results_folder import write_run
 from mocap_gym.bench.schema import REQUIRED_COLUMNS
 
@@ -139,11 +139,19 @@ def results_folder(tmp_path: Path, df: pd.DataFrame) -> Path:
     """A results folder holding ``df``'s runs, one file each, as `bench run` writes them."""
     out = tmp_path / "res"
     (out / "runs").mkdir(parents=True)
+    grid = Grid(
+        algorithms=sorted(df["algorithm"].unique()),
+        layouts=sorted(df["layout"].astype(str).unique()),
+        budgets=sorted(int(b) for b in df["budget"].unique()),
+        sequences=sorted(df["sequence"].unique()),
+        seeds=sorted(int(s) for s in df["seed"].unique()),
+        name="synthetic",
+    )
     meta = {
         "format": "mocap_gym.bench results",
         "version": FORMAT_VERSION,
-        "context": {},
-        "grid": {"name": "synthetic"},
+        "context": grid.context(),
+        "grid": grid.to_dict(),
     }
     (out / "grid.json").write_text(json.dumps(meta), encoding="utf-8")
     for rid, part in df.groupby("run_id"):

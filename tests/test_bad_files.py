@@ -523,3 +523,45 @@ def test_trc_reader_names_bad_lines(tmp_path, edit, message):
     p.write_text("\n".join(lines) + "\n")
     with pytest.raises(ValueError, match=message):
         read_trc(p)
+
+
+# ----------------------------------------------------------------------------- truncated files
+@SETTINGS
+@given(data=st.data())
+def test_bvh_cut_anywhere_is_refused(bvh_text, data):
+    """Every proper prefix of a whole BVH is refused, a cut inside the last number included
+    (it keeps the count of values but not their digits)."""
+    last = bvh_text.rstrip("\n").rfind("\n") + 1  # start of the last frame line
+    cut = data.draw(
+        st.one_of(st.integers(1, len(bvh_text) - 1), st.integers(last, len(bvh_text) - 1))
+    )
+    with pytest.raises(ValueError, match=r"^a\.bvh:\d+: "):
+        parse_bvh(bvh_text[:cut], "a.bvh")
+
+
+@SETTINGS
+@given(rows=st.integers(0, 3), cut=st.floats(0, 1, exclude_max=True))
+def test_npy_pose_files_cut_or_empty_are_refused(tmp_path, rows, cut):
+    """An empty, cut or zero-pose .npy gives a ValueError naming the file (`data show` then
+    says so in one line: tests/test_data_cli.py)."""
+
+    p = tmp_path / "poses.npy"
+    np.save(p, np.zeros((rows, 51)))
+    whole = p.read_bytes()
+    if rows:
+        p.write_bytes(whole[: int(cut * len(whole))])
+    with pytest.raises(ValueError, match=r"poses\.npy: "):
+        load_poses(p)
+
+
+@SETTINGS
+@given(cut=st.integers(1, len(_AMC) - 1))
+def test_amc_cut_anywhere_is_refused(cut):
+    """A prefix of an AMC cut inside a line is refused: the cut line lacks values or its line
+    break (a cut inside the last number keeps the count of values). (A cut at a line break
+    between frames leaves a whole AMC of fewer frames: the format gives no frame count.)"""
+    asf = parse_asf(_ASF, "t.asf")
+    if _AMC[cut - 1] == "\n" and _AMC[cut:].startswith("2\n"):
+        return
+    with pytest.raises(ValueError, match=r"^t\.amc"):
+        parse_amc(_AMC[:cut], asf, "t.amc")

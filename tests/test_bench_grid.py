@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mocap_gym.bench.grid import (
     Grid,
@@ -294,3 +297,48 @@ def test_paired_seeds_share_the_rng_seed_across_protocols(dummy: str) -> None:
         {**base, "paired_seeds": False}).runs()]  # fmt: skip
     with pytest.raises(ValueError, match="paired_seeds must be true or false"):
         Grid.from_dict({**base, "paired_seeds": "yes"})
+
+
+#: JSON/YAML values of every type, and per grid field those of a type it takes (as JSON text)
+_VALUES = (1, 2.5, True, None, "39", [], [1], ["x"], [1, 2], [0, None], {}, {"a": 1})
+_TAKES = {
+    "name": {'"39"'},
+    "description": {'"39"'},
+    "backend": {'"39"'},
+    "model_subject": {'"39"'},
+    "layouts": {"1", '"39"', "[]", "[1]", '["x"]', "[1, 2]"},
+    "budgets": {"1", "[]", "[1]", "[1, 2]"},
+    "sequences": {'"39"', "[]", '["x"]'},
+    "seeds": {"1", "[]", "[1]", "[1, 2]"},
+    "seed": {"1"},
+    "resolution": {"null", "[1, 2]"},
+    "frames": {"1", "null", "[1, 2]", "[0, null]"},
+    "anytime": {"true"},
+    "paired_seeds": {"true"},
+}
+
+
+@settings(max_examples=80, deadline=None)
+@given(field=st.sampled_from(sorted(_TAKES)), value=st.sampled_from(_VALUES))
+def test_every_grid_field_of_the_wrong_type_is_named(tmp_path_factory, field, value) -> None:
+    """A grid file whose field has a type the schema does not allow is refused, by name, when it
+    is loaded (the other fields stay valid)."""
+    if json.dumps(value) in _TAKES[field]:
+        return
+    p = tmp_path_factory.mktemp("g") / "g.yaml"
+    p.write_text(json.dumps({"algorithms": ["cmaes"], field: value}))  # JSON is YAML
+    with pytest.raises(GridError, match=rf"g\.yaml is not valid.*\n  - {field} must be "):
+        Grid.load(p)
+
+
+def test_every_schema_field_has_a_type_check() -> None:
+    from mocap_gym.bench.grid_checks import FIELD_TYPES
+
+    assert set(FIELD_TYPES) == {f.name for f in dataclasses.fields(Grid)}
+    assert set(_TAKES) == set(FIELD_TYPES) - {"algorithms", "protocols"}
+    for bad in (5, 2.5, None, True):
+        for field in ("algorithms", "protocols"):
+            with pytest.raises(GridError, match=rf"{field} must be "):
+                Grid.from_dict({"algorithms": ["cmaes"], field: bad})
+    with pytest.raises(GridError, match=r"name \(a string\)"):
+        Grid.from_dict({"algorithms": [{"name": 5}]})

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as hs
 
 from mocap_gym.bench import runner as rn
@@ -302,3 +302,32 @@ def test_bad_input_is_one_line_and_exit_2(
     assert bench_main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("error: ") and words in err, err
+
+
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    where=hs.sampled_from(["grid", "context"]),
+    field=hs.sampled_from(["name", "description", "layouts", "budgets", "seeds", "seed", "frames",
+                           "backend", "resolution", "model_subject", "algorithms", "protocols"]),
+    bad=hs.sampled_from([2.5, {"a": 1}, [{}], [2.5], False]),
+)  # fmt: skip
+def test_report_refuses_a_grid_json_with_inner_fields_of_the_wrong_type(
+    tmp_path_factory, small: pd.DataFrame, where: str, field: str, bad, capsys
+) -> None:
+    """A grid.json whose grid or context holds a field of a type its writer never writes is one
+    line and exit status 2, never a report built on it."""
+    out = _folder(tmp_path_factory.mktemp("r"), small)
+    meta = json.loads((out / "grid.json").read_text(encoding="utf-8"))
+    section = meta[where]
+    if field not in section and where == "context":
+        field = sorted(section)[len(field) % len(section)]
+    good = section.get(field, "absent")
+    section[field] = bad
+    (out / "grid.json").write_text(json.dumps(meta), encoding="utf-8")
+    assert json.dumps(good) != json.dumps(bad)
+    assert bench_main(["report", str(out), "--no-references"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: ") and "grid.json is malformed" in err
+    assert not (out / "report").exists()

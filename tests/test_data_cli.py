@@ -120,3 +120,17 @@ def test_module_entry_point_help():
         r = subprocess.run([sys.executable, "-m", "mocap_gym.data", *args, "--help"],
                            capture_output=True, text=True, timeout=60)  # fmt: skip
         assert r.returncode == 0 and "usage: python -m mocap_gym.data" in r.stdout
+
+
+@pytest.mark.parametrize("content", [b"", b"\x93NUMPY", None])
+def test_show_with_an_empty_or_cut_poses_file_is_one_line(tiny, tmp_path, capsys, content):
+    path, _ = tiny
+    bad = tmp_path / "poses.npy"
+    np.save(bad, np.zeros((0, 51)))
+    if content is not None:
+        bad.write_bytes(content)
+    rc = main(["show", str(path), "--frames", "1", "--out", str(tmp_path / "x.png"), "--poses",
+               str(bad), "--quiet"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.count("\n") == 1 and err.startswith("error: ") and "poses.npy" in err

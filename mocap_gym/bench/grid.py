@@ -162,6 +162,11 @@ class Grid:
     def __post_init__(self) -> None:
         from mocap_gym.problem import Protocol, resolve_protocol
 
+        type_problems = grid_checks.check_field_types(
+            {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        )
+        if type_problems:
+            raise GridError(type_problems)
         if isinstance(self.protocols, str | Mapping | Protocol):
             self.protocols = [self.protocols]
         resolved, bad = [], []
@@ -200,8 +205,6 @@ class Grid:
             self.resolution = tuple(self.resolution)  # type: ignore[assignment]
         if isinstance(self.frames, list):
             self.frames = tuple(self.frames)  # type: ignore[assignment]
-        if not isinstance(self.paired_seeds, bool):
-            problems.append(f"paired_seeds must be true or false, got {self.paired_seeds!r}")
         if problems:
             raise GridError(problems)
 

@@ -5,7 +5,7 @@ expected and what came)."""
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -17,11 +17,83 @@ if TYPE_CHECKING:
 
 __all__ = [
     "check_algorithms",
+    "check_field_types",
     "check_layouts",
     "check_scalars",
     "check_sequence_names",
     "try_build",
 ]
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int | np.integer) and not isinstance(v, bool)
+
+
+def _list_of(test, v: Any) -> bool:
+    return isinstance(v, list | tuple) and all(test(x) for x in v)
+
+
+def _is_frames(v: Any) -> bool:
+    if v is None or _is_int(v):
+        return True
+    return (
+        isinstance(v, list | tuple)
+        and len(v) == 2
+        and _is_int(v[0])
+        and (v[1] is None or _is_int(v[1]))
+    )
+
+
+#: field -> (what it must be, test of a value as the grid file gives it)
+FIELD_TYPES: dict[str, tuple[str, Any]] = {
+    "name": ("a string", lambda v: isinstance(v, str)),
+    "description": ("a string", lambda v: isinstance(v, str)),
+    "layouts": (
+        "a layout name or a list of them (strings such as '39')",
+        lambda v: (
+            isinstance(v, str)
+            or _is_int(v)
+            or _list_of(lambda x: isinstance(x, str) or _is_int(x), v)
+        ),
+    ),
+    "budgets": ("an int or a list of ints", lambda v: _is_int(v) or _list_of(_is_int, v)),
+    "sequences": (
+        "a sequence reference or a list of them (strings)",
+        lambda v: isinstance(v, str) or _list_of(lambda x: isinstance(x, str), v),
+    ),
+    "seeds": (
+        "a count or a list of seed indices (ints)",
+        lambda v: _is_int(v) or _list_of(_is_int, v),
+    ),
+    "seed": ("an int", _is_int),
+    "backend": ("a string", lambda v: isinstance(v, str)),
+    "resolution": (
+        "[width, height] (two ints) or omitted",
+        lambda v: v is None or (_list_of(_is_int, v) and len(v) == 2),
+    ),
+    "frames": ("N (an int), [start, stop] (ints, stop may be null) or omitted", _is_frames),
+    "model_subject": ("a string", lambda v: isinstance(v, str)),
+    "algorithms": (
+        "an algorithm or a list of them (names or tables {name, options})",
+        lambda v: isinstance(v, str | Mapping | list | tuple),
+    ),
+    "protocols": (
+        "a protocol or a list of them (names, TOML paths or tables)",
+        lambda v: isinstance(v, str | Mapping | list | tuple) or hasattr(v, "rules_for"),
+    ),
+    "anytime": ("true or false", lambda v: isinstance(v, bool)),
+    "paired_seeds": ("true or false", lambda v: isinstance(v, bool)),
+}
+
+
+def check_field_types(values: dict[str, Any]) -> list[str]:
+    """Problems of the grid fields in ``values`` whose type is not the one the schema says
+    (:data:`FIELD_TYPES`; each algorithm and protocol is checked as it is parsed)."""
+    return [
+        f"{key} must be {what}, got {values[key]!r} ({type(values[key]).__name__})"
+        for key, (what, test) in FIELD_TYPES.items()
+        if key in values and not test(values[key])
+    ]
 
 
 def check_sequence_names(seqs: list[tuple[str, str, str]]) -> list[str]:

@@ -78,13 +78,34 @@ def read_grid_json(out: str | os.PathLike[str]) -> dict[str, Any] | None:
             f"is {out} a results folder?"
         )
     if meta.get("format") == FORMAT_NAME and meta.get("version") == FORMAT_VERSION:
-        for key in ("context", "grid"):
-            if not isinstance(meta.get(key), dict):
-                raise ValueError(
-                    f"{path} is malformed: {key!r} must be a JSON object, got "
-                    f"{type(meta.get(key)).__name__}"
-                )
+        _check_grid_json(path, meta)
     return meta
+
+
+def _check_grid_json(path: Path, meta: dict[str, Any]) -> None:
+    """Refuse a grid.json of this format whose fields are not what :func:`_write_grid_json`
+    writes: ``grid`` must load as a :class:`Grid` and ``context`` must be that grid's."""
+    for key in ("context", "grid"):
+        if not isinstance(meta.get(key), dict):
+            raise ValueError(
+                f"{path} is malformed: {key!r} must be a JSON object, got "
+                f"{type(meta.get(key)).__name__}"
+            )
+    for key, kind in (("mocap_gym", str), ("updated", str), ("code", dict)):
+        if key in meta and not isinstance(meta[key], kind):
+            raise ValueError(
+                f"{path} is malformed: {key!r} must be a JSON {kind.__name__}, got {meta[key]!r}"
+            )
+    try:
+        grid = Grid.from_dict(meta["grid"], source=f"{path}: 'grid'")
+    except ValueError as e:
+        raise ValueError(f"{path} is malformed: {e}") from None
+    if json.dumps(meta["context"], sort_keys=True) != json.dumps(grid.context(), sort_keys=True):
+        # (as JSON text: False == 0 in Python, not in the file)
+        raise ValueError(
+            f"{path} is malformed: 'context' {meta['context']!r} is not its grid's "
+            f"{grid.context()!r}"
+        )
 
 
 def _atomic_write_text(path: Path, text: str) -> None:

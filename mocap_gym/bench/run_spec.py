@@ -80,14 +80,15 @@ class Algorithm:
             return cls(entry, {})
         if isinstance(entry, Mapping):
             extra = sorted(set(entry) - {"name", "options"})
-            if "name" not in entry or extra:
+            if "name" not in entry or extra or not isinstance(entry["name"], str):
                 raise ValueError(
-                    f"an algorithm is a name or a table {{name, options}}, got {dict(entry)!r}"
+                    "an algorithm is a name or a table {name (a string), options}, got "
+                    f"{dict(entry)!r}"
                 )
             options = entry.get("options") or {}
             if not isinstance(options, Mapping):
                 raise ValueError(f"options of {entry['name']!r} must be a table, got {options!r}")
-            return cls(str(entry["name"]), dict(options))
+            return cls(entry["name"], dict(options))
         raise ValueError(f"an algorithm is a name or a table {{name, options}}, got {entry!r}")
 
     def to_dict(self) -> dict[str, Any]:

@@ -75,7 +75,7 @@ def load_poses(path: str | Path) -> np.ndarray:
     if p.suffix.lower() == ".npy":
         try:
             poses = np.load(p, allow_pickle=False)
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, EOFError) as exc:  # EOFError: an empty or cut file
             raise ValueError(f"{p}: unreadable .npy pose file ({exc})") from exc
     elif p.suffix.lower() == ".csv":
         try:
@@ -94,8 +94,8 @@ def load_poses(path: str | Path) -> np.ndarray:
     poses = real_array(poses, f"{p}: poses (radians, mm)")  # no NaN, inf, bool or complex
     if poses.ndim == 1:
         poses = poses[None]
-    if poses.ndim != 2 or poses.shape[1] != 51:
-        raise ValueError(f"{p}: poses must be (N, 51) full poses, got shape {poses.shape}")
+    if poses.ndim != 2 or poses.shape[1] != 51 or len(poses) == 0:
+        raise ValueError(f"{p}: poses must be (N, 51) full poses, N >= 1, got shape {poses.shape}")
     return poses
 
 

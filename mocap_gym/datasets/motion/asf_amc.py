@@ -320,8 +320,9 @@ def parse_amc(text: str, asf: AsfSkeleton, path: str = "<string>") -> dict[str, 
     """Parse AMC text: bone name → (T, n_dof) values as written (degrees or radians per header).
 
     Frames must be numbered 1, 2, … consecutively, and every frame must give each bone with DOF
-    exactly once, with exactly its DOF count of finite numbers (the root: its ``order``);
-    otherwise ``ValueError`` naming the file and line.
+    exactly once, with exactly its DOF count of finite numbers (the root: its ``order``), and
+    the last line must end with its line break (a file cut inside its last number otherwise
+    reads as whole); otherwise ``ValueError`` naming the file and line.
     """
     degrees = asf.degrees
     frames: list[dict[str, np.ndarray]] = []
@@ -373,6 +374,13 @@ def parse_amc(text: str, asf: AsfSkeleton, path: str = "<string>") -> dict[str, 
                 path, frame_lines[k], f"frame {k + 1} lacks bone(s) {missing} (every bone with "
                 "degrees of freedom must appear in every frame)",
             )  # fmt: skip
+    last = text.splitlines()[-1] if text.strip() else ""
+    if not text.endswith(("\n", "\r")) and last.split("#")[0].strip():
+        # a file cut inside its last number still has the right count of values
+        raise _err(
+            path, len(text.splitlines()), "the last line ends without a line break (truncated "
+            "AMC?); a whole file ends each line with one",
+        )  # fmt: skip
     out: dict[str, np.ndarray] = {}
     for name, n in expect.items():
         arr = np.zeros((len(frames), n))

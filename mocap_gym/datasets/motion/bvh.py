@@ -10,8 +10,9 @@ position channels add to the joint's offset.
 
 Malformed input (no ``MOTION``, a frame line with the wrong number of values, a non-numeric or
 non-finite value (``nan``, ``inf``) in an offset or a frame, a repeated joint name or channel,
-fewer or more frame lines than ``Frames:`` says, unbalanced braces) raises ``ValueError`` naming
-the file and the 1-based line number.
+fewer or more frame lines than ``Frames:`` says, a last frame line without its line break (the
+mark of a file cut inside its last number), unbalanced braces) raises ``ValueError`` naming the
+file and the 1-based line number.
 
 Writer: :func:`write_bvh` exports full poses of our 16-joint skeleton as a standard BVH (Z up,
 millimetres): offsets from the skeleton's rest pose, ``ZYX`` rotation channels holding each joint's
@@ -275,6 +276,12 @@ def parse_bvh(text: str, path: str = "<string>") -> BvhFile:
     if not np.all(np.isfinite(frames)):
         k = int(np.argwhere(~np.isfinite(frames))[0, 0])
         raise ValueError(f"{path}:{first + k + 1}: non-finite value in frame {k}")
+    if rows and not text.endswith(("\n", "\r")) and lines.lines[-1] == rows[-1]:
+        # a file cut inside its last number still has the right count of values
+        raise ValueError(
+            f"{path}:{first + len(rows)}: the last frame line ends without a line break "
+            "(truncated BVH?); a whole file ends each frame line with one"
+        )
     end_sites = np.full((len(names), 3), np.nan)
     for j, off in ends.items():
         end_sites[j] = off
