@@ -4,6 +4,7 @@ independent reader (iohinspector), and the report's anytime figures."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,8 @@ from hypothesis.extra import numpy as hnp
 
 from mocap_gym.bench.anytime import AnytimeRun, FrameTrace, best_so_far, read_ioh, write_ioh
 from mocap_gym.bench.report import write_report
-from tests.bench_synthetic import synthetic_results
+
+from mocap_gym_bench_synthetic import synthetic_results
 
 
 @given(
@@ -77,7 +79,14 @@ def test_written_logs_read_back_by_our_reader(tmp_path: Path) -> None:
 
 
 def test_written_logs_read_back_by_iohinspector(tmp_path: Path) -> None:
-    iohinspector = pytest.importorskip("iohinspector")
+    """IOHanalyzer's reader loads our logs. iohinspector is part of the ``test`` extra; CI
+    (``CI=true``) must have it, elsewhere the test says how to get it."""
+    if os.environ.get("CI"):
+        import iohinspector
+    else:
+        iohinspector = pytest.importorskip(
+            "iohinspector", reason='pip install -e ".[test]" installs it'
+        )
     runs = _runs(np.random.default_rng(1))
     root = write_ioh(runs, tmp_path / "logs")
     dm = iohinspector.DataManager()
@@ -150,7 +159,8 @@ def test_report_draws_the_anytime_figures(tmp_path: Path) -> None:
 
 def test_cli_report_picks_up_the_anytime_folder(tmp_path: Path, capsys) -> None:
     from mocap_gym.bench.__main__ import main as bench_main
-    from tests.bench_synthetic import results_folder as _folder
+
+    from mocap_gym_bench_synthetic import results_folder as _folder
 
     df = synthetic_results(algorithms={"x": 1.0, "y": 2.0}, layouts=("28",), budgets=(500,),
                            sequences=("S1_walking",), seeds=(0, 1), n_frames=3, n_failed=0)  # fmt: skip

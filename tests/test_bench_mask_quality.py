@@ -12,8 +12,9 @@ from mocap_gym.bench.grid import Grid, register_sequence, unregister_sequence
 from mocap_gym.bench.reference import MASK_QUALITY_COLUMNS, mask_quality_table
 from mocap_gym.bench.report import write_report
 from mocap_gym.datasets.synthetic.noise import sequence_mask_quality
-from tests.bench_synthetic import synthetic_results
-from tests.conftest import make_toy_sequence
+
+from mocap_gym_bench_synthetic import synthetic_results
+from mocap_gym_testkit import make_toy_sequence
 
 
 @pytest.fixture(scope="module")

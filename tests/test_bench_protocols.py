@@ -10,7 +10,8 @@ import pytest
 
 from mocap_gym.bench import stats as st
 from mocap_gym.bench.report import write_report
-from tests.bench_synthetic import SYNTHETIC_MEANS, synthetic_results
+
+from mocap_gym_bench_synthetic import SYNTHETIC_MEANS, synthetic_results
 
 
 def two_protocols() -> pd.DataFrame:

@@ -18,8 +18,9 @@ from mocap_gym.bench.reference import (
 from mocap_gym.bench.report import write_report
 from mocap_gym.envs.problem import Tracking
 from mocap_gym.tracking.tracker import hold_baseline
-from tests.bench_synthetic import synthetic_results
-from tests.conftest import make_toy_sequence
+
+from mocap_gym_bench_synthetic import synthetic_results
+from mocap_gym_testkit import make_toy_sequence
 
 
 @pytest.fixture(scope="module")

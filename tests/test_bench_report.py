@@ -10,7 +10,8 @@ from PIL import Image
 
 from mocap_gym.bench import stats as st
 from mocap_gym.bench.report import markdown_table, write_report
-from tests.bench_synthetic import synthetic_results
+
+from mocap_gym_bench_synthetic import synthetic_results
 
 SECTIONS = (
     "## Data",

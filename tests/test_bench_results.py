@@ -17,8 +17,9 @@ from mocap_gym.bench import runner as rn
 from mocap_gym.bench import stats as st
 from mocap_gym.bench.__main__ import main as bench_main
 from mocap_gym.bench.grid import FORMAT_VERSION
-from tests.bench_synthetic import results_folder as _folder
-from tests.bench_synthetic import synthetic_results
+
+from mocap_gym_bench_synthetic import results_folder as _folder
+from mocap_gym_bench_synthetic import synthetic_results
 
 
 # ---------------------------------------------------------------------------------------------

@@ -11,7 +11,8 @@ import pytest
 from scipy import stats as sps
 
 from mocap_gym.bench import stats as st
-from tests.bench_synthetic import SYNTHETIC_MEANS, synthetic_results
+
+from mocap_gym_bench_synthetic import SYNTHETIC_MEANS, synthetic_results
 
 # ---------------------------------------------------------------------------------------------
 # Friedman / Iman–Davenport

@@ -22,52 +22,9 @@ from mocap_gym.cameras import (
 )
 from mocap_gym.cameras import default as default_mod
 
+from mocap_gym_testkit import points_near_origin, random_camera
+
 # ---------------------------------------------------------------- helpers
-
-
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def random_camera(
-    rng: np.random.Generator,
-    name: str = "cam",
-    skew: bool = False,
-    size: tuple[int, int] = (640, 480),
-) -> Camera:
-    """A camera looking at the origin region from 3-5 m, with HumanEva-like distortion."""
-    R = random_rotation(rng)
-    T = np.array([rng.uniform(-300, 300), rng.uniform(-300, 300), rng.uniform(3000, 5000)])
-    return Camera(
-        name=name,
-        width=size[0],
-        height=size[1],
-        fc=rng.uniform(500, 1000, size=2),
-        cc=np.array(size) / 2 + rng.uniform(-20, 20, size=2),
-        alpha_c=rng.uniform(-0.01, 0.01) if skew else 0.0,
-        kc=[
-            rng.uniform(-0.3, -0.1),
-            rng.uniform(0, 0.2),
-            *rng.uniform(-1e-3, 1e-3, 2),
-            rng.uniform(-0.05, 0.05),
-        ],
-        R=R,
-        T=T,
-    )
-
-
-def points_near_origin(rng: np.random.Generator, n: int, radius: float = 1200.0) -> np.ndarray:
-    """World points (n, 3) mm within ``radius`` of the origin (in front of random_camera)."""
-    return rng.uniform(-radius, radius, size=(n, 3))
 
 
 def cv2_project(cam: Camera, pts: np.ndarray) -> np.ndarray:

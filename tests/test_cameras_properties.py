@@ -9,7 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mocap_gym.cameras import CameraRig
-from tests.test_cameras import points_near_origin, random_camera, random_rotation
+
+from mocap_gym_testkit import points_near_origin, random_camera, random_rotation
 
 # ---------------------------------------------------------------- properties
 

@@ -55,7 +55,8 @@ def test_a_sequence_folder_is_a_grid_sequence(tmp_path, monkeypatch):
     from mocap_gym.bench.grid import Grid
     from mocap_gym.datasets.formats.disk_write import save_sequence
     from mocap_gym.datasets.resolver import expand_sequence, load_source
-    from tests.conftest import make_toy_sequence
+
+    from mocap_gym_testkit import make_toy_sequence
 
     folder = tmp_path / "walk"
     save_sequence(make_toy_sequence(2), folder)

@@ -11,7 +11,8 @@ from mocap_gym.datasets.sequence import ArraySequence
 from mocap_gym.problem import SequenceProblem
 from mocap_gym.tracking.optimum import frame_optimum, optimum_baseline
 from mocap_gym.tracking.tracker import start_pose
-from tests.conftest import make_toy_sequence
+
+from mocap_gym_testkit import make_toy_sequence
 
 
 @pytest.fixture(scope="module")

@@ -461,7 +461,7 @@ def test_exact_masks_and_their_quality(tmp_path):
     q = sequence_mask_quality(seq)
     assert q["frames"] == 60
     assert q["iou_min"] == q["precision_min"] == q["recall_min"] == 1.0
-    from tests.conftest import make_toy_sequence
+    from mocap_gym_testkit import make_toy_sequence
 
     toy = make_toy_sequence(2)
     with pytest.raises(ValueError, match="no exact silhouettes"):
