@@ -23,10 +23,10 @@ import argparse
 
 import numpy as np
 
-from mocap_gym.datasets.recording import load_ideal_masks, mask_quality
 from mocap_gym.datasets.sequence import ArraySequence
 from mocap_gym.datasets.suites import get_sequence, sequence_names
-from mocap_gym.envs.problem import Tracking
+from mocap_gym.datasets.synthetic.recording import load_ideal_masks, mask_quality
+from mocap_gym.problem import SequenceProblem
 from mocap_gym.rendering import make_renderer
 from mocap_gym.tracking.tracker import hold_baseline, track
 
@@ -36,7 +36,7 @@ MASKS = ("bgs", "ideal", "model")
 def mask_versions(seq, frames: int, layout: str) -> dict[str, np.ndarray]:
     """The (T, V, H, W) masks of the three versions of ``seq``'s first ``frames`` frames."""
     t = range(min(frames, len(seq)))
-    body = Tracking(seq, layout=layout).body
+    body = SequenceProblem(seq, layout=layout).body
     return {
         "bgs": np.stack([seq.masks(i) for i in t]),
         "ideal": np.stack([load_ideal_masks(seq, i) for i in t]),

@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 import optimizers
-from mocap_gym.bench.stats import Pair, wilcoxon_pairs
+from mocap_gym.bench.findings import Pair, wilcoxon_pairs
 from mocap_gym.datasets.suites import get_sequence
 from mocap_gym.envs.control_env import FEATURES, ControlEnv
 
@@ -38,7 +38,7 @@ def policy_action(params: np.ndarray | None, obs: np.ndarray) -> np.ndarray:
 
 def run_frame(env: ControlEnv, params, frame: int, seed: int) -> tuple[float, float]:
     """One frame from the true previous pose (independent instances); (fitness, error mm)."""
-    seq = env.tracking.sequence
+    seq = env.sequence_problem.sequence
     start = seq.initial_pose if frame == 0 else seq.poses[frame - 1]
     obs, _ = env.reset(seed=seed, options={"frame": frame, "start_pose": start})
     truncated = False
@@ -50,13 +50,13 @@ def run_frame(env: ControlEnv, params, frame: int, seed: int) -> tuple[float, fl
 def evaluate(envs, params, frames: int, seeds: list[int]) -> pd.DataFrame:
     rows = []
     for env in envs:
-        n = min(frames, len(env.tracking.sequence))
+        n = min(frames, len(env.sequence_problem.sequence))
         for seed in seeds:
             for t in range(n):
                 f, e = run_frame(env, params, t, seed=1000 * seed + t)
                 rows.append(
                     {
-                        "sequence": env.tracking.sequence.name,
+                        "sequence": env.sequence_problem.sequence.name,
                         "seed": seed,
                         "frame": t,
                         "fitness": f,

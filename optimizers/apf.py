@@ -138,7 +138,7 @@ class APF(GenerationalOptimizer):
             ``(D,)`` (default 0.5).
         init: ``"gaussian"`` (default: std ``spread0``) or ``"uniform"`` (``x0 ± spread0``).
         weighting: ``"power"`` (``(1 - f)^β``, losses must be in ``[0, 1]``) or ``"boltzmann"``.
-        boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
+        boundary, warm_start: see :class:`~optimizers.optimizer.Optimizer`.
 
     Attributes:
         survival_rate: settable at any time; used for the next layer's ``β``.

@@ -82,7 +82,7 @@ class CMAES(GenerationalOptimizer):
         init: ``"gaussian"`` (the only initial distribution of CMA-ES).
         popsize: λ (default pycma's / Table 2: ``4 + ⌊3 ln D⌋``).
         cma_options: further pycma options (``cma.CMAOptions``), for experts.
-        boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
+        boundary, warm_start: see :class:`~optimizers.optimizer.Optimizer`.
 
     Attributes:
         sigma: pycma's current step size (settable).

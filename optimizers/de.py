@@ -199,7 +199,7 @@ class DERand1Bin(_DEBase):
 
     Args:
         popsize: N (default 10, >= 4). F: 0.5. CR: 0.9. spread0, init: see the module docstring.
-        boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
+        boundary, warm_start: see :class:`~optimizers.optimizer.Optimizer`.
     """
 
     name = "de-rand-1-bin"
@@ -221,7 +221,7 @@ class DE(_DEBase):
         popsize: N (default 10). n_placing, n_leading, n_correcting: N_P, N_L, N_C (default 5).
         F: 0.5. CR: 0.9. alpha_sigma: std of the random alteration of α (default 0.1).
         spread0, init: see the module docstring.
-        boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
+        boundary, warm_start: see :class:`~optimizers.optimizer.Optimizer`.
 
     Attributes:
         alphas: ``(N, 2)`` each member's ``(α_L, α_C)``.

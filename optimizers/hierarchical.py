@@ -18,7 +18,7 @@ valid loss), and becomes the loss of each kept step. A step without any valid lo
 by the first two rules.
 
 **The step's estimate** (``step_estimate``): ``"best"`` (default) the step's best told row;
-``"mean"`` the inner optimizer's :meth:`~optimizers.base.Optimizer.mean` (CMA-ES's mean, APF's
+``"mean"`` the inner optimizer's :meth:`~optimizers.optimizer.Optimizer.mean` (CMA-ES's mean, APF's
 weighted mean, ...). The mean is not evaluated (that would cost budget): in the keep rule its
 loss is read as the step's ``fbest``, the best loss the step's distribution reached.
 
@@ -26,7 +26,7 @@ loss is read as the step's ``fbest``, the best loss the step's distribution reac
 remainder one evaluation each to the last steps; ``"dof"`` weights the steps by their block sizes;
 a sequence gives relative weights per step (largest-remainder rounding: the budget is always spent
 exactly). ``"adaptive"`` starts even and ends a step early when its inner optimizer stops by its
-own :meth:`~optimizers.base.Optimizer.stop` (a reason other than the budget) or *stagnates*: its
+own :meth:`~optimizers.optimizer.Optimizer.stop` (a reason other than the budget) or *stagnates*: its
 best loss has not decreased over ``patience`` consecutive generations (default 5; a generation
 is a completed generation of a population-based inner optimizer, else one tell). The unspent
 budget goes to the later steps in proportion to their planned budgets (the last step never ends

@@ -1,7 +1,7 @@
 """The initial distribution of DE, PSO and random search: the ``init`` / ``spread0`` options.
 
 ``init`` is ``"uniform"`` or ``"gaussian"``, ``spread0`` a spread in box half-widths (a float or
-one per dimension, ``None``: the whole box); :mod:`optimizers.base` says what the resulting
+one per dimension, ``None``: the whole box); :mod:`optimizers.optimizer` says what the resulting
 distribution is. :class:`InitialDistribution` validates the two options once for the algorithms
 that share them.
 """

@@ -70,7 +70,7 @@ class PSO(InitialDistribution, GenerationalOptimizer):
         vmax: velocity clamp, fraction of the box width (default 0.5).
         spread0: ``None`` (uniform start) or fraction of the half-width around ``x0``.
         init: ``None`` (see ``spread0``), ``"uniform"`` or ``"gaussian"``.
-        boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
+        boundary, warm_start: see :class:`~optimizers.optimizer.Optimizer`.
 
     Attributes:
         inertia: ω used by the next move (settable).

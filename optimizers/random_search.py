@@ -31,7 +31,7 @@ class RandomSearch(InitialDistribution):
         batch_size: rows returned by ``ask()`` without ``n`` (default 10).
         spread0: ``None`` (the whole box) or the sampling spread around ``x0`` in half-widths.
         init: ``None`` (``"uniform"``), ``"uniform"`` or ``"gaussian"`` (needs ``spread0``).
-        boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
+        boundary, warm_start: see :class:`~optimizers.optimizer.Optimizer`.
     """
 
     name = "random"

@@ -3,10 +3,10 @@
 Built-in names: ``apf``, ``psapf``, ``cmaes``, ``de``, ``de-rand-1-bin``, ``pso``, ``random``;
 ``ng:<Name>`` for any nevergrad optimizer (see :mod:`optimizers.nevergrad_adapter`); third-party
 optimizers are found through the entry-point group ``mocap_gym.optimizers`` (entry-point name =
-registry name, value = an :class:`~optimizers.base.Optimizer` subclass or a factory taking the
+registry name, value = an :class:`~optimizers.optimizer.Optimizer` subclass or a factory taking the
 same keywords), or registered at run time with :func:`register`.
 
-Options every built-in optimizer accepts besides its own (see :mod:`optimizers.base`):
+Options every built-in optimizer accepts besides its own (see :mod:`optimizers.optimizer`):
 ``boundary`` (``"clip"`` / ``"reflect"`` / ``"none"``), ``warm_start`` (a
 :class:`~optimizers.warm.WarmState`), and for the population-based ones ``init`` / ``spread0``.
 
@@ -93,7 +93,7 @@ def names(*, nevergrad: bool = False) -> list[str]:
 def options_of(name: str) -> list[str] | None:
     """Accepted option names of ``name`` (``None``: any keyword is accepted).
 
-    For an :class:`~optimizers.base.Optimizer` subclass: the keywords of its ``__init__`` and of
+    For an :class:`~optimizers.optimizer.Optimizer` subclass: the keywords of its ``__init__`` and of
     its bases' (``boundary``, ``warm_start``, ...) as long as each passes ``**kwargs`` on.
     """
     factory, extra = _resolve(name)

@@ -1,6 +1,6 @@
 """The search space: the box ``lower <= x <= upper`` and the ``boundary`` rule that keeps rows in it.
 
-See :mod:`optimizers.base` for what each ``boundary`` value means to an algorithm.
+See :mod:`optimizers.optimizer` for what each ``boundary`` value means to an algorithm.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from optimizers.checks import as_int, real_array
 
 __all__ = ["BOUNDARIES", "apply_boundary", "as_box", "reflect"]
 
-#: the values of the ``boundary`` option (see :mod:`optimizers.base`)
+#: the values of the ``boundary`` option (see :mod:`optimizers.optimizer`)
 BOUNDARIES = ("clip", "reflect", "none")
 
 

@@ -28,8 +28,8 @@ FLOORS = {
 
 
 def _imports(path: Path) -> set[str]:
-    """Modules imported anywhere in ``path``, except inside a module ``__getattr__`` (the lazy
-    aliases that keep an old import path working after a move)."""
+    """Modules imported anywhere in ``path``, except inside a module ``__getattr__`` (a
+    package's lazily imported names)."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     shims = {
         id(n)

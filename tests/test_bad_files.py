@@ -18,7 +18,7 @@ from mocap_gym.body.mesh import load_body
 from mocap_gym.cameras import Camera, CameraRig, default_rig, load_humaneva_cal, save_humaneva_cal
 from mocap_gym.cameras.rig import CAMERA_FIELDS
 from mocap_gym.datasets.cli import load_poses
-from mocap_gym.datasets.humaneva import read_mocap, read_ofs
+from mocap_gym.datasets.formats.humaneva import read_mocap, read_ofs
 from mocap_gym.datasets.motion.asf_amc import parse_amc, parse_asf
 from mocap_gym.datasets.motion.bvh import parse_bvh, write_bvh
 
@@ -429,7 +429,7 @@ def test_humaneva_mat_refuses_bad_values(tmp_path, key, bad):
     ],
 )
 def test_sequence_writer_refuses_what_the_reader_would(tmp_path, kwargs, message):
-    from mocap_gym.datasets.format import SequenceWriter
+    from mocap_gym.datasets.formats.disk import SequenceWriter
 
     with pytest.raises(ValueError, match=message):
         SequenceWriter(tmp_path / "w", default_rig(40, 30), **kwargs)
@@ -455,7 +455,7 @@ def test_asf_amc_files_that_are_not_text(tmp_path):
 # ----------------------------------------------------------------------------- C3D, TRC
 @pytest.fixture(scope="module")
 def c3d_bytes(tmp_path_factory) -> bytes:
-    from mocap_gym.datasets.c3d import write_c3d
+    from mocap_gym.datasets.formats.c3d import write_c3d
 
     rng = np.random.default_rng(1)
     p = tmp_path_factory.mktemp("c3d") / "a.c3d"
@@ -466,7 +466,7 @@ def c3d_bytes(tmp_path_factory) -> bytes:
 @SETTINGS
 @given(cut=st.integers(1, 200))
 def test_c3d_truncated_anywhere_is_named(tmp_path, c3d_bytes, cut):
-    from mocap_gym.datasets.c3d import read_c3d
+    from mocap_gym.datasets.formats.c3d import read_c3d
 
     p = tmp_path / "cut.c3d"
     p.write_bytes(c3d_bytes[: len(c3d_bytes) - 512 - cut])  # into the point data
@@ -480,7 +480,7 @@ def test_c3d_truncated_anywhere_is_named(tmp_path, c3d_bytes, cut):
 @given(edits=st.lists(st.tuples(st.integers(0, 1023), st.integers(0, 255)), min_size=1, max_size=4))
 def test_c3d_damaged_header_or_parameters_read_or_raise_value_error(tmp_path, c3d_bytes, edits):
     """Damaged bytes in the header or parameter section: a result or a ValueError, nothing else."""
-    from mocap_gym.datasets.c3d import read_c3d
+    from mocap_gym.datasets.formats.c3d import read_c3d
 
     b = bytearray(c3d_bytes)
     for i, v in edits:

@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mocap_gym.cameras import default_rig
-from mocap_gym.datasets.format import load_sequence, save_sequence
+from mocap_gym.datasets.formats.disk import load_sequence, save_sequence
 from mocap_gym.datasets.sequence import ArraySequence
 
 SETTINGS = settings(

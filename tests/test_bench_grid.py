@@ -10,14 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mocap_gym.bench.grid import (
-    Grid,
-    GridError,
-    load_sequence,
-    preset_names,
-    register_sequence,
-    unregister_sequence,
-)
+from mocap_gym.bench.grid import Grid, GridError, preset_names
+from mocap_gym.datasets.resolver import load_source, register_sequence, unregister_sequence
 
 
 def _dummy_sequence():  # never loaded by these tests: validation does not load sequences
@@ -227,11 +221,11 @@ def test_register_sequence_refuses_a_clash_and_lambdas_stay_local(dummy: str) ->
     try:
         (run, *_) = _grid(sequences=["local"]).runs()
         assert run.source == "reg:local"  # only in this process (serial executor)
-        assert load_sequence(run.source) == "a sequence"
+        assert load_source(run.source) == "a sequence"
     finally:
         unregister_sequence("local")
     with pytest.raises(ValueError, match="not importable"):
-        load_sequence("reg:local")
+        load_source("reg:local")
 
 
 # ---------------------------------------------------------------------------------- identity

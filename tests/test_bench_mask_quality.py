@@ -8,9 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mocap_gym.bench.grid import Grid, register_sequence, unregister_sequence
+from mocap_gym.bench.grid import Grid
 from mocap_gym.bench.reference import MASK_QUALITY_COLUMNS, mask_quality_table
 from mocap_gym.bench.report import write_report
+from mocap_gym.datasets.resolver import register_sequence, unregister_sequence
 from mocap_gym.datasets.synthetic.noise import sequence_mask_quality
 
 from mocap_gym_bench_synthetic import synthetic_results

@@ -8,7 +8,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mocap_gym.bench import stats as st
+from mocap_gym.bench import schema
+from mocap_gym.bench.aggregate import treatment_labels
+from mocap_gym.bench.findings import (
+    FINDINGS,
+    evaluate_findings,
+    findings_by_protocol,
+    paper_pairs,
+    wilcoxon_pairs,
+)
+from mocap_gym.bench.nonparametric import holm_adjust
 from mocap_gym.bench.report import write_report
 
 from mocap_gym_bench_synthetic import SYNTHETIC_MEANS, synthetic_results
@@ -30,7 +39,7 @@ def two_protocols() -> pd.DataFrame:
 
 @pytest.fixture(scope="module")
 def by_protocol() -> tuple[pd.DataFrame, pd.DataFrame]:
-    return st.findings_by_protocol(two_protocols())
+    return findings_by_protocol(two_protocols())
 
 
 def test_a_finding_holds_in_one_protocol_and_is_contradicted_in_the_other(by_protocol) -> None:
@@ -40,7 +49,7 @@ def test_a_finding_holds_in_one_protocol_and_is_contradicted_in_the_other(by_pro
     assert v["hierarchical_beats_holistic", "fair"] == "contradicted"
     assert v["ea_beats_pf", "paper"] == v["ea_beats_pf", "fair"] == "holds"
     assert v["dof39_beats_dof28", "paper"] == v["dof39_beats_dof28", "fair"] == "holds"
-    assert list(table["finding"].drop_duplicates()) == list(st.FINDINGS)
+    assert list(table["finding"].drop_duplicates()) == list(FINDINGS)
     # the median difference has the planted sign: h-x − x < 0 under paper, > 0 under fair
     m = table.set_index(["finding", "protocol"])["median_diff_mm"]
     assert m["hierarchical_beats_holistic", "paper"] < -5.0
@@ -52,40 +61,40 @@ def test_each_protocol_is_tested_on_its_own_runs(by_protocol) -> None:
     df = two_protocols()
     for protocol in ("paper", "fair"):
         alone = df[df["protocol"] == protocol].drop(columns="protocol")
-        w = st.wilcoxon_pairs(alone, st.paper_pairs(alone["algorithm"].unique()))
+        w = wilcoxon_pairs(alone, paper_pairs(alone["algorithm"].unique()))
         mine = pairs[pairs["protocol"] == protocol].reset_index(drop=True)
         np.testing.assert_allclose(mine["p_value"], w["p_value"])
         np.testing.assert_allclose(mine["median_diff_mm"], w["median_diff_mm"])
-        ev = st.evaluate_findings(w).set_index("finding")
+        ev = evaluate_findings(w).set_index("finding")
         got = table[table["protocol"] == protocol].set_index("finding")
         assert (got["verdict"] == ev["verdict"]).all()
         np.testing.assert_allclose(got["max_p_holm"], ev["max_p_holm"])
         # p_holm per pair is Holm within the finding
-        for key in st.FINDINGS:
+        for key in FINDINGS:
             sub = mine[mine["finding"] == key]
-            np.testing.assert_allclose(sub["p_holm"], st.holm_adjust(sub["p_value"].to_numpy()))
+            np.testing.assert_allclose(sub["p_holm"], holm_adjust(sub["p_value"].to_numpy()))
 
 
 def test_results_without_protocol_are_one_protocol_named_paper() -> None:
     df = synthetic_results(budgets=(500,), sequences=("S1_walking",), n_failed=0)
-    table, _ = st.findings_by_protocol(df)
+    table, _ = findings_by_protocol(df)
     assert set(table["protocol"]) == {"paper"} and len(table) == 3
-    assert st.protocols(df) == ["paper"]
-    assert set(st.treatment_labels(df)) == set(SYNTHETIC_MEANS)
+    assert schema.protocols(df) == ["paper"]
+    assert set(treatment_labels(df)) == set(SYNTHETIC_MEANS)
 
 
 def test_by_protocol_splits_rows_without_a_protocol_into_the_default() -> None:
     df = synthetic_results(budgets=(500,), sequences=("S1_walking",), n_failed=0)
-    assert [name for name, _ in st.by_protocol(df)] == ["paper"]
+    assert [name for name, _ in schema.by_protocol(df)] == ["paper"]
     runs = df["run_id"].unique()
     mixed = df.assign(protocol=np.where(df["run_id"].isin(runs[::2]), "fair", None))
-    parts = dict(st.by_protocol(mixed))
-    assert list(parts) == st.protocols(mixed) == ["fair", "paper"]
+    parts = dict(schema.by_protocol(mixed))
+    assert list(parts) == schema.protocols(mixed) == ["fair", "paper"]
     assert sum(len(p) for p in parts.values()) == len(mixed)
     assert (parts["paper"]["protocol"] == "paper").all()  # the NaN rows, named
-    table, _ = st.findings_by_protocol(mixed)
+    table, _ = findings_by_protocol(mixed)
     assert set(table["protocol"]) == {"fair", "paper"}
-    assert st.by_protocol(df.iloc[:0]) == []
+    assert schema.by_protocol(df.iloc[:0]) == []
 
 
 def test_report_adds_the_finding_by_protocol_table(tmp_path: Path) -> None:

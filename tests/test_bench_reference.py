@@ -8,15 +8,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mocap_gym.bench import stats as st
-from mocap_gym.bench.grid import Grid, register_sequence, unregister_sequence
+from mocap_gym.bench import schema
+from mocap_gym.bench.aggregate import treatment_labels
+from mocap_gym.bench.grid import Grid
 from mocap_gym.bench.reference import (
     REFERENCE_COLUMNS,
     compare_with_references,
     reference_table,
 )
 from mocap_gym.bench.report import write_report
-from mocap_gym.envs.problem import Tracking
+from mocap_gym.datasets.resolver import register_sequence, unregister_sequence
+from mocap_gym.problem import SequenceProblem
 from mocap_gym.tracking.tracker import hold_baseline
 
 from mocap_gym_bench_synthetic import synthetic_results
@@ -50,7 +52,7 @@ def test_reference_table_matches_the_definitions(toy) -> None:
     assert len(refs) == 2 * len(toy)  # one row per (layout, frame), not per seed
     for layout in ("51", "28"):
         r = refs[refs["layout"] == layout].sort_values("frame")
-        tr = Tracking(toy, layout=layout)
+        tr = SequenceProblem(toy, layout=layout)
         np.testing.assert_allclose(r["hold_error_mm"], hold_baseline(tr))
         # the masks are the model's own ideal silhouettes: the full truth fits exactly
         lay = tr.layout  # the reachable truth: the other DOF held at the start pose
@@ -126,10 +128,10 @@ def test_compare_with_references_counts_by_hand() -> None:
 
 def test_report_has_the_reference_section(tmp_path: Path) -> None:
     df = synthetic_results()
-    ok = st.ok_frames(df)
+    ok = schema.ok_frames(df)
     keys = ok[["sequence", "layout", "frame"]].drop_duplicates()
     refs = keys.assign(
-        protocol=st.protocols(df)[0], hold_error_mm=123.0, hold_fitness=0.4, truth_error_mm=0.0,
+        protocol=schema.protocols(df)[0], hold_error_mm=123.0, hold_fitness=0.4, truth_error_mm=0.0,
         truth_fitness=0.1, optimum_error_mm=100.0, optimum_fitness=0.05,
     )[list(REFERENCE_COLUMNS)]  # fmt: skip
     md = write_report(df, tmp_path, references=refs).read_text(encoding="utf-8")
@@ -145,7 +147,7 @@ def test_report_has_the_reference_section(tmp_path: Path) -> None:
     for name in (*names, "reference_comparison_by_sequence"):
         assert (tmp_path / "tables" / f"{name}.csv").is_file()
     comp = pd.read_csv(tmp_path / "tables" / "reference_comparison.csv")
-    assert set(comp["treatment"]) == set(st.treatment_labels(ok))
+    assert set(comp["treatment"]) == set(treatment_labels(ok))
     per = pd.read_csv(tmp_path / "tables" / "reference_comparison_by_sequence.csv")
     assert set(per["sequence"]) == set(ok["sequence"])
     assert per["frames"].sum() == comp["frames"].sum()
@@ -161,7 +163,7 @@ def test_references_follow_the_grid_frames(toy) -> None:
     )  # fmt: skip
     refs = reference_table(grid.runs())
     assert refs["frame"].tolist() == [1, 2]
-    tr = Tracking(toy, layout="51")
+    tr = SequenceProblem(toy, layout="51")
     # a track over frames 1..2 starts from frame 0's truth: that is the pose held
     expect = [tr.error_mm(toy.poses[0], t) for t in (1, 2)]
     np.testing.assert_allclose(refs["hold_error_mm"], expect)

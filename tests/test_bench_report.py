@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 from PIL import Image
 
-from mocap_gym.bench import stats as st
+from mocap_gym.bench.findings import FINDINGS
 from mocap_gym.bench.report import markdown_table, write_report
 
 from mocap_gym_bench_synthetic import synthetic_results
@@ -32,7 +32,7 @@ def full_report(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
 
 
 def _finding_line(md: str, key: str) -> str:
-    desc = st.FINDINGS[key]
+    desc = FINDINGS[key]
     (line,) = [ln for ln in md.splitlines() if ln.startswith(f"- **{desc}**")]
     return line
 
@@ -90,7 +90,7 @@ def test_report_pngs_are_valid_images(full_report: tuple[Path, str]) -> None:
 
 def test_report_findings_and_failures(full_report: tuple[Path, str]) -> None:
     _, md = full_report
-    for key in st.FINDINGS:
+    for key in FINDINGS:
         assert "**holds**" in _finding_line(md, key)
     assert "6 of 6 pairs significantly support it" in _finding_line(md, "ea_beats_pf")
     failed = md[md.index("## Failed runs") :]

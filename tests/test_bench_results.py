@@ -13,8 +13,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as hs
 
-from mocap_gym.bench import runner as rn
-from mocap_gym.bench import stats as st
+from mocap_gym.bench import results_folder as rf
+from mocap_gym.bench import schema
 from mocap_gym.bench.__main__ import main as bench_main
 from mocap_gym.bench.grid import FORMAT_VERSION
 
@@ -59,11 +59,11 @@ def results_tables(draw: hs.DrawFn) -> pd.DataFrame:
 @given(results_tables())
 @settings(max_examples=60, deadline=None)
 def test_valid_tables_pass_and_normalising_is_idempotent(df: pd.DataFrame) -> None:
-    assert st.results_problems(df) == []
-    once = st.validate_results(df)
-    pd.testing.assert_frame_equal(st.validate_results(once), once)
+    assert schema.results_problems(df) == []
+    once = schema.validate_results(df)
+    pd.testing.assert_frame_equal(schema.validate_results(once), once)
     assert once["budget"].dtype == np.int64 and once["error_mm"].dtype == np.float64
-    assert len(st.ok_frames(df)) == int(((df["status"] == "ok") & (df["frame"] >= 0)).sum())
+    assert len(schema.ok_frames(df)) == int(((df["status"] == "ok") & (df["frame"] >= 0)).sum())
 
 
 # (column, impossible value, where: "ok" rows or "any" row, words of the message)
@@ -98,10 +98,10 @@ def test_one_impossible_value_is_named(df: pd.DataFrame, brk: tuple, pick: int) 
         return
     df = df.astype({col: object})
     df.iloc[rows[pick % rows.size], df.columns.get_loc(col)] = value
-    problems = st.results_problems(df)
+    problems = schema.results_problems(df)
     assert any(words in p for p in problems), problems
     with pytest.raises(ValueError, match="invalid results: .*" + words.replace("(", r"\(")):
-        st.validate_results(df)
+        schema.validate_results(df)
 
 
 @given(results_tables(), hs.data())
@@ -109,11 +109,11 @@ def test_one_impossible_value_is_named(df: pd.DataFrame, brk: tuple, pick: int) 
 def test_a_repeated_row_or_run_is_never_counted_twice(df: pd.DataFrame, data) -> None:
     i = data.draw(hs.integers(0, len(df) - 1))
     twice = pd.concat([df, df.iloc[[i]]], ignore_index=True)
-    assert any("a run counted twice" in p for p in st.results_problems(twice))
+    assert any("a run counted twice" in p for p in schema.results_problems(twice))
     # the same run under a second run id
     first = df[df["run_id"] == df["run_id"].iloc[i]]
     renamed = pd.concat([df, first.assign(run_id="copy")], ignore_index=True)
-    assert any("several run_ids" in p for p in st.results_problems(renamed))
+    assert any("several run_ids" in p for p in schema.results_problems(renamed))
 
 
 @pytest.mark.parametrize("dtype_value", [True, 1 + 2j])
@@ -121,14 +121,14 @@ def test_booleans_and_complex_numbers_are_not_numbers(dtype_value: object) -> No
     df = synthetic_results(algorithms={"x": 1.0}, layouts=("28",), budgets=(500,), n_failed=0)
     df["error_mm"] = dtype_value
     with pytest.raises(ValueError, match="'error_mm' must hold real numbers, got dtype"):
-        st.validate_results(df)
+        schema.validate_results(df)
 
 
 def test_a_protocol_column_is_text_and_missing_values_are_the_paper_protocol() -> None:
     df = synthetic_results(algorithms={"x": 1.0}, layouts=("28",), budgets=(500,), n_failed=0)
     df["protocol"] = "fair"
     df.loc[df["seed"] == 0, "protocol"] = None
-    out = st.validate_results(df)
+    out = schema.validate_results(df)
     assert set(out.loc[df["seed"] == 0, "protocol"]) == {"paper"}
     assert set(out.loc[df["seed"] != 0, "protocol"]) == {"fair"}
 
@@ -151,17 +151,17 @@ def small() -> pd.DataFrame:
 
 def test_a_clean_folder_loads_whole(tmp_path: Path, small: pd.DataFrame) -> None:
     out = _folder(tmp_path, small)
-    stored = rn.scan_results(out)
+    stored = rf.scan_results(out)
     assert stored.problems == ()
     assert len(stored.table) == len(small)
-    assert set(rn.finished_runs(out)) == set(small["run_id"])
+    assert set(rf.finished_runs(out)) == set(small["run_id"])
 
 
 def test_a_copied_run_file_counts_once(tmp_path: Path, small: pd.DataFrame) -> None:
     out = _folder(tmp_path, small)
     rid = "pso-39-500-S1_walking-3"
     shutil.copy(out / "runs" / f"{rid}.parquet", out / "runs" / "aaa_copy.parquet")
-    stored = rn.scan_results(out)
+    stored = rf.scan_results(out)
     (line,) = stored.problems
     assert line.startswith("runs/aaa_copy.parquet: skipped, a duplicate of runs/" + rid)
     assert "same content" in line
@@ -169,9 +169,9 @@ def test_a_copied_run_file_counts_once(tmp_path: Path, small: pd.DataFrame) -> N
     assert (stored.table["run_id"] == rid).sum() == 3
     # the copy alone (original removed) is still the run, found by the id inside the file
     (out / "runs" / f"{rid}.parquet").unlink()
-    stored = rn.scan_results(out)
+    stored = rf.scan_results(out)
     assert stored.problems == () and (stored.table["run_id"] == rid).sum() == 3
-    assert rn.finished_runs(out)[rid] == "ok"
+    assert rf.finished_runs(out)[rid] == "ok"
 
 
 def test_damaged_foreign_and_impossible_files_are_left_out(
@@ -190,7 +190,7 @@ def test_damaged_foreign_and_impossible_files_are_left_out(
     two.to_parquet(runs / "two_runs.parquet")
     other = small[small["run_id"] == "pso-39-500-S1_walking-4"].assign(run_id="other-context")
     other.to_parquet(runs / "other.parquet")
-    stored = rn.scan_results(out)
+    stored = rf.scan_results(out)
     why = {line.split(":", 1)[0]: line for line in stored.problems}
     assert set(why) == {
         "runs/truncated.parquet",
@@ -206,7 +206,7 @@ def test_damaged_foreign_and_impossible_files_are_left_out(
     assert "holds 2 run ids" in why["runs/two_runs.parquet"]
     assert "the same run as runs/pso-39-500-S1_walking-4.parquet" in why["runs/other.parquet"]
     pd.testing.assert_frame_equal(
-        stored.table, rn.scan_results(_folder(tmp_path / "b", small)).table
+        stored.table, rf.scan_results(_folder(tmp_path / "b", small)).table
     )
 
 

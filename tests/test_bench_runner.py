@@ -2,7 +2,7 @@
 
 The sequence is built here (a 3-frame, 64x48, 4-camera :class:`ArraySequence` whose masks the
 fast renderer draws from a walking-ish root motion), registered under the name ``tiny`` through
-:func:`mocap_gym.bench.grid.register_sequence`; worker processes find the factory by
+:func:`mocap_gym.datasets.resolver.register_sequence`; worker processes find the factory by
 ``test_bench_runner:tiny_sequence`` (spawned children inherit ``sys.path``).
 """
 
@@ -21,11 +21,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from mocap_gym.bench import results_folder as rf
 from mocap_gym.bench import runner as rn
-from mocap_gym.bench import stats as st
+from mocap_gym.bench import schema
 from mocap_gym.bench.__main__ import main as bench_main
 from mocap_gym.bench.executors import ProcessExecutor
-from mocap_gym.bench.grid import Grid, register_sequence, unregister_sequence
+from mocap_gym.bench.grid import Grid
+from mocap_gym.datasets.resolver import register_sequence, unregister_sequence
 
 
 @functools.lru_cache(maxsize=1)
@@ -84,12 +86,12 @@ def reference(tmp_path_factory: pytest.TempPathFactory) -> pd.DataFrame:
     out = tmp_path_factory.mktemp("serial")
     summary = rn.run_grid(tiny_grid(), out, executor="serial", progress=False)
     assert summary.completed == 4 and summary.failed == 0
-    return rn.load_results(out)
+    return rf.load_results(out)
 
 
 def test_results_follow_the_schema(reference: pd.DataFrame) -> None:
-    df = st.validate_results(reference)
-    assert list(reference.columns) == list(rn.COLUMNS)
+    df = schema.validate_results(reference)
+    assert list(reference.columns) == list(rf.COLUMNS)
     assert len(df) == 4 * 2  # 4 runs x 2 frames
     assert (df["status"] == "ok").all() and (df["traceback"] == "").all()
     assert set(df["algorithm"]) == {"apf", "cmaes"} and set(df["seed"]) == {0, 1}
@@ -111,7 +113,7 @@ def test_process_pool_gives_identical_results(
 ) -> None:
     summary = rn.run_grid(tiny_grid(), tmp_path, executor=pool, progress=False)
     assert summary.completed == 4, summary.message()
-    pd.testing.assert_frame_equal(comparable(rn.load_results(tmp_path)), comparable(reference))
+    pd.testing.assert_frame_equal(comparable(rf.load_results(tmp_path)), comparable(reference))
 
 
 def test_dask_local_cluster_gives_identical_results(
@@ -127,7 +129,7 @@ def test_dask_local_cluster_gives_identical_results(
         executor_options={"processes": False},
     )
     assert summary.completed == 4 and summary.executor.startswith("dask (LocalCluster")
-    pd.testing.assert_frame_equal(comparable(rn.load_results(tmp_path)), comparable(reference))
+    pd.testing.assert_frame_equal(comparable(rf.load_results(tmp_path)), comparable(reference))
 
 
 def test_resume_runs_only_what_is_missing(reference: pd.DataFrame, tmp_path: Path) -> None:
@@ -137,7 +139,7 @@ def test_resume_runs_only_what_is_missing(reference: pd.DataFrame, tmp_path: Pat
     assert (first.completed, first.skipped) == (2, 0)
     again = rn.run_grid(tiny_grid(), tmp_path, executor="serial", progress=False, resume=True)
     assert (again.completed, again.skipped, again.total) == (2, 2, 4)
-    pd.testing.assert_frame_equal(comparable(rn.load_results(tmp_path)), comparable(reference))
+    pd.testing.assert_frame_equal(comparable(rf.load_results(tmp_path)), comparable(reference))
 
 
 def test_finished_grid_does_nothing_and_says_so(reference: pd.DataFrame, tmp_path: Path) -> None:
@@ -164,11 +166,11 @@ def test_simulated_kill_loses_only_the_runs_in_flight(
     for p in lost:  # two runs "in flight" when the driver died: one never written, one half
         p.unlink()
     (tmp_path / "runs" / f".{lost[1].stem}.1234.tmp").write_bytes(b"PAR1 half a file")
-    assert len(rn.load_results(tmp_path)) == 4  # the half-written file is not a result
+    assert len(rf.load_results(tmp_path)) == 4  # the half-written file is not a result
     again = rn.run_grid(tiny_grid(), tmp_path, executor="serial", progress=False, resume=True)
     assert (again.completed, again.skipped) == (2, 2)
     assert not list((tmp_path / "runs").glob(".*"))  # the partial file was swept
-    pd.testing.assert_frame_equal(comparable(rn.load_results(tmp_path)), comparable(reference))
+    pd.testing.assert_frame_equal(comparable(rf.load_results(tmp_path)), comparable(reference))
 
 
 def test_a_failing_run_is_recorded_and_the_grid_goes_on(
@@ -187,7 +189,7 @@ def test_a_failing_run_is_recorded_and_the_grid_goes_on(
     monkeypatch.setattr(tracker, "track", flaky)
     summary = rn.run_grid(tiny_grid(), tmp_path, executor="serial", progress=False)
     assert (summary.completed, summary.failed) == (3, 1)
-    df = st.validate_results(rn.load_results(tmp_path))
+    df = schema.validate_results(rf.load_results(tmp_path))
     bad = df[df["status"] == "failed"]
     assert len(bad) == 1
     row = bad.iloc[0]
@@ -201,14 +203,14 @@ def test_a_failing_run_is_recorded_and_the_grid_goes_on(
     monkeypatch.setattr(tracker, "track", real)
     retry = rn.run_grid(tiny_grid(), tmp_path, executor="serial", progress=False, retry_failed=True)
     assert (retry.completed, retry.failed, retry.skipped) == (1, 0, 3)
-    pd.testing.assert_frame_equal(comparable(rn.load_results(tmp_path)), comparable(reference))
+    pd.testing.assert_frame_equal(comparable(rf.load_results(tmp_path)), comparable(reference))
 
 
 def test_a_failing_run_in_a_worker_process(pool: ProcessExecutor, tmp_path: Path) -> None:
     grid = tiny_grid(sequences=["tiny", "test_bench_runner:broken_sequence"], algorithms=["apf"])
     summary = rn.run_grid(grid, tmp_path, executor=pool, progress=False)
     assert (summary.completed, summary.failed) == (2, 2)
-    df = rn.load_results(tmp_path)
+    df = rf.load_results(tmp_path)
     bad = df[df["status"] == "failed"]
     assert set(bad["sequence"]) == {"broken_sequence"} and (bad["frame"] == -1).all()
     assert bad["traceback"].str.contains("RuntimeError: this sequence cannot be loaded").all()
@@ -237,7 +239,7 @@ def test_bad_results_folders_are_refused_before_any_run(tmp_path: Path) -> None:
     ):
         rn.run_grid(grid.replace(frames=1), other, executor="serial", progress=False)
     with pytest.raises(ValueError, match="nothing to resume"):
-        rn.check_results_dir(tmp_path / "new", None, resume=True)
+        rf.check_results_dir(tmp_path / "new", None, resume=True)
 
 
 # ---------------------------------------------------------------------------------- CLI
@@ -323,19 +325,19 @@ def test_kill_9_of_the_driver_then_resume(reference: pd.DataFrame, tmp_path: Pat
         time.sleep(0.01)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    kept = rn.finished_runs(out)
+    kept = rf.finished_runs(out)
     assert 1 <= len(kept) <= 8
     # resume in this process (the same code path as the command line)
     assert (
         bench_main(["run", "--resume", "--out", str(out), "--executor", "serial", "--no-progress"])
         == 0
     )
-    df = rn.load_results(out)
+    df = rf.load_results(out)
     assert df["run_id"].nunique() == 8 and (df["status"] == "ok").all()
     # the runs written before the kill are byte-for-byte what a single run writes
     ref = rn.run_grid(grid, tmp_path / "ref", executor="serial", progress=False)
     assert ref.completed == 8
-    pd.testing.assert_frame_equal(comparable(df), comparable(rn.load_results(tmp_path / "ref")))
+    pd.testing.assert_frame_equal(comparable(df), comparable(rf.load_results(tmp_path / "ref")))
 
 
 def dying_sequence():
@@ -347,7 +349,7 @@ def test_a_worker_killed_is_recorded_and_the_pool_restarts(tmp_path: Path) -> No
     grid = tiny_grid(sequences=["tiny", "test_bench_runner:dying_sequence"], algorithms=["apf"])
     summary = rn.run_grid(grid, tmp_path, executor="process", workers=2, progress=False)
     assert (summary.completed, summary.failed) == (2, 2)
-    df = rn.load_results(tmp_path)
+    df = rf.load_results(tmp_path)
     bad = df[df["status"] == "failed"]
     assert set(bad["sequence"]) == {"dying_sequence"}
     assert bad["traceback"].str.contains("worker process died").all()
@@ -386,7 +388,7 @@ def test_an_optimizer_crashing_inside_nevergrad_is_a_failed_run(tmp_path: Path) 
     finally:
         ng.optimizers.registry.pop("CrashMidRun")
     assert (summary.completed, summary.failed) == (1, 1)
-    failed = st.failed_runs(rn.load_results(tmp_path))
+    failed = schema.failed_runs(rf.load_results(tmp_path))
     assert list(failed["algorithm"]) == ["ng:CrashMidRun"]
     # the adapter names the optimizer and keeps nevergrad's own message
     assert failed["error"].iloc[0].startswith("optimizers.nevergrad_adapter.NevergradError")
@@ -413,7 +415,7 @@ def test_anytime_logs_of_a_grid(tmp_path: Path) -> None:
         assert np.all(np.diff(f) <= 0)  # best-so-far never gets worse
         assert run["evaluations"].max() == 30
     # the last best-so-far of each frame is the frame's best fitness in the results
-    res = rn.load_results(tmp_path)
+    res = rf.load_results(tmp_path)
     last = logs.sort_values("evaluations").groupby("instance")["best_fitness"].last()
     np.testing.assert_allclose(last.to_numpy(), res.sort_values("frame")["best_fitness"])
     # the traces are those track(record=True) gives for the same run

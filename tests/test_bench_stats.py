@@ -1,4 +1,4 @@
-"""Tests of mocap_gym.bench.stats: against scipy and hand-computed values, planted effects,
+"""Tests of the bench statistics (schema, aggregate, nonparametric, findings): against scipy and hand-computed values, planted effects,
 degenerate input."""
 
 from __future__ import annotations
@@ -10,7 +10,15 @@ import pandas as pd
 import pytest
 from scipy import stats as sps
 
-from mocap_gym.bench import stats as st
+from mocap_gym.bench import schema
+from mocap_gym.bench.aggregate import problem_table, run_summary, summary_table, treatment_labels
+from mocap_gym.bench.findings import FINDINGS, Pair, evaluate_findings, paper_pairs, wilcoxon_pairs
+from mocap_gym.bench.nonparametric import (
+    friedman_iman_davenport,
+    holm_adjust,
+    holm_vs_control,
+    wilcoxon_signed_rank,
+)
 
 from mocap_gym_bench_synthetic import SYNTHETIC_MEANS, synthetic_results
 
@@ -26,7 +34,7 @@ HAND = pd.DataFrame(
 
 
 def test_friedman_hand_example() -> None:
-    fr = st.friedman_iman_davenport(HAND)
+    fr = friedman_iman_davenport(HAND)
     assert fr.algorithms == ("a", "b", "c")
     np.testing.assert_allclose(fr.average_ranks.to_numpy(), [1.0, 7 / 3, 8 / 3])
     assert fr.chi2 == pytest.approx(14 / 3)
@@ -43,7 +51,7 @@ def test_friedman_matches_scipy(ties: bool) -> None:
     table = rng.normal(size=(12, 5)) + np.arange(5) * 0.4
     if ties:
         table = np.round(table)  # many ties within rows
-    fr = st.friedman_iman_davenport(table)
+    fr = friedman_iman_davenport(table)
     ref = sps.friedmanchisquare(*table.T)
     assert fr.chi2 == pytest.approx(ref.statistic, rel=1e-12)
     assert fr.chi2_p == pytest.approx(ref.pvalue, rel=1e-9)
@@ -59,11 +67,11 @@ def test_friedman_matches_scipy(ties: bool) -> None:
 
 def test_friedman_perfect_agreement_and_all_ties() -> None:
     perfect = np.tile([1.0, 2.0, 3.0], (4, 1)) + np.arange(4)[:, None]
-    fr = st.friedman_iman_davenport(perfect)
+    fr = friedman_iman_davenport(perfect)
     assert fr.chi2 == pytest.approx(4 * 2)  # chi2 reaches its maximum n(k-1)
     assert fr.f_statistic == np.inf
     assert fr.f_p == 0.0
-    tied = st.friedman_iman_davenport(np.full((5, 3), 7.0))
+    tied = friedman_iman_davenport(np.full((5, 3), 7.0))
     assert tied.all_tied
     assert (tied.chi2, tied.chi2_p, tied.f_statistic, tied.f_p) == (0.0, 1.0, 0.0, 1.0)
 
@@ -79,7 +87,7 @@ def test_friedman_perfect_agreement_and_all_ties() -> None:
 )
 def test_friedman_degenerate_inputs_raise(table: np.ndarray, match: str) -> None:
     with pytest.raises(ValueError, match=match):
-        st.friedman_iman_davenport(table)
+        friedman_iman_davenport(table)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -87,11 +95,11 @@ def test_friedman_degenerate_inputs_raise(table: np.ndarray, match: str) -> None
 # ---------------------------------------------------------------------------------------------
 def test_holm_adjust_hand_example() -> None:
     # sorted 0.01, 0.03, 0.04 -> 3*0.01, max(0.03, 2*0.03), max(0.06, 1*0.04)
-    np.testing.assert_allclose(st.holm_adjust([0.01, 0.04, 0.03]), [0.03, 0.06, 0.06])
-    np.testing.assert_allclose(st.holm_adjust([0.5, 0.6]), [1.0, 1.0])
-    np.testing.assert_allclose(st.holm_adjust([0.2]), [0.2])
+    np.testing.assert_allclose(holm_adjust([0.01, 0.04, 0.03]), [0.03, 0.06, 0.06])
+    np.testing.assert_allclose(holm_adjust([0.5, 0.6]), [1.0, 1.0])
+    np.testing.assert_allclose(holm_adjust([0.2]), [0.2])
     with pytest.raises(ValueError, match=r"\[0, 1\]"):
-        st.holm_adjust([0.1, np.nan])
+        holm_adjust([0.1, np.nan])
 
 
 def test_holm_adjust_agrees_with_step_down_rejections() -> None:
@@ -105,11 +113,11 @@ def test_holm_adjust_agrees_with_step_down_rejections() -> None:
         if p[j] > alpha / (p.size - i):
             break
         rejected[j] = True
-    np.testing.assert_array_equal(st.holm_adjust(p) <= alpha, rejected)
+    np.testing.assert_array_equal(holm_adjust(p) <= alpha, rejected)
 
 
 def test_holm_vs_control_hand_example() -> None:
-    res = st.holm_vs_control(HAND)
+    res = holm_vs_control(HAND)
     assert res.control == "a"
     se = np.sqrt(3 * 4 / (6 * 3))
     assert res.se == pytest.approx(se)
@@ -125,14 +133,14 @@ def test_holm_vs_control_hand_example() -> None:
 
 
 def test_holm_explicit_control_and_errors() -> None:
-    res = st.holm_vs_control(HAND, control="c")
+    res = holm_vs_control(HAND, control="c")
     t = res.table.set_index("algorithm")
     assert t.loc["a", "z"] < 0
     assert t.loc["a", "better"] == "a"
     with pytest.raises(ValueError, match="not one of"):
-        st.holm_vs_control(HAND, control="zzz")
+        holm_vs_control(HAND, control="zzz")
     with pytest.raises(ValueError, match="alpha"):
-        st.holm_vs_control(HAND, alpha=1.5)
+        holm_vs_control(HAND, alpha=1.5)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -181,7 +189,7 @@ def _tiny() -> pd.DataFrame:
 
 
 def test_run_summary_ignores_nan_frames_and_failed_runs() -> None:
-    runs = st.run_summary(_tiny()).set_index("algorithm")
+    runs = run_summary(_tiny()).set_index("algorithm")
     assert list(runs.index) == ["a", "b"]
     assert runs.loc["a", "error_mm"] == pytest.approx(2.0)
     assert runs.loc["a", "n_frames"] == 3
@@ -191,15 +199,15 @@ def test_run_summary_ignores_nan_frames_and_failed_runs() -> None:
 
 
 def test_failed_runs_extracts_exception_line() -> None:
-    failed = st.failed_runs(_tiny())
+    failed = schema.failed_runs(_tiny())
     assert list(failed["run_id"]) == ["c-0"]
     assert failed.loc[0, "error"] == "ValueError: boom"
-    assert st.failed_runs(_tiny().query("status == 'ok'")).empty
+    assert schema.failed_runs(_tiny().query("status == 'ok'")).empty
 
 
 def test_summary_table_matches_direct_computation() -> None:
     df = synthetic_results(algorithms={"x": 50.0, "y": 60.0}, n_failed=0)
-    summ = st.summary_table(df)
+    summ = summary_table(df)
     assert len(summ) == 2 * 2 * 2 * 2  # treatment x layout x budget x sequence
     cell = summ.query("treatment == 'y' and layout == '39' and budget == 1500")
     cell = cell[cell["sequence"] == "S2_boxing"].iloc[0]
@@ -214,31 +222,31 @@ def test_summary_table_matches_direct_computation() -> None:
 def test_treatment_labels_split_distinct_options() -> None:
     df = _tiny().query("status == 'ok'").copy()
     df.loc[(df["algorithm"] == "b") & (df["frame"] == 0), "options"] = json.dumps({"F": 0.5})
-    labels = st.treatment_labels(df)
+    labels = treatment_labels(df)
     assert set(labels[df["algorithm"] == "a"]) == {"a"}
     assert set(labels[df["algorithm"] == "b"]) == {"b[{}]", 'b[{"F": 0.5}]'}
 
 
 def test_validate_results_errors() -> None:
     with pytest.raises(ValueError, match="missing columns"):
-        st.validate_results(_tiny().drop(columns=["error_mm"]))
+        schema.validate_results(_tiny().drop(columns=["error_mm"]))
     bad = _tiny()
     bad.loc[0, "status"] = "done"
     with pytest.raises(ValueError, match="'ok' or 'failed'"):
-        st.validate_results(bad)
+        schema.validate_results(bad)
     with pytest.raises(ValueError, match="DataFrame"):
-        st.validate_results([1, 2])  # type: ignore[arg-type]
+        schema.validate_results([1, 2])  # type: ignore[arg-type]
 
 
 def test_problem_table_drops_incomplete_and_refuses_duplicates() -> None:
     df = synthetic_results(algorithms={"x": 50.0, "y": 60.0}, n_failed=1)
-    table, dropped = st.problem_table(st.run_summary(df))
+    table, dropped = problem_table(run_summary(df))
     assert dropped == 1
     assert list(table.columns) == ["x", "y"]
     assert len(table) == 2 * 2 * 2 * 5 - 1
-    runs = st.run_summary(df)
+    runs = run_summary(df)
     with pytest.raises(ValueError, match="share the same"):
-        st.problem_table(pd.concat([runs, runs.iloc[:1]]))
+        problem_table(pd.concat([runs, runs.iloc[:1]]))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -246,10 +254,10 @@ def test_problem_table_drops_incomplete_and_refuses_duplicates() -> None:
 # ---------------------------------------------------------------------------------------------
 def test_paper_pairs_full_and_partial() -> None:
     all_algos = ["apf", "psapf", "cmaes", "h-cmaes", "de", "h-de", "pso", "h-pso"]
-    pairs = st.paper_pairs(all_algos)
-    by = {f: [p for p in pairs if p.finding == f] for f in st.FINDINGS}
+    pairs = paper_pairs(all_algos)
+    by = {f: [p for p in pairs if p.finding == f] for f in FINDINGS}
     assert len(by["ea_beats_pf"]) == 6
-    assert st.Pair("treatment", "h-de", "psapf", finding="ea_beats_pf") in pairs
+    assert Pair("treatment", "h-de", "psapf", finding="ea_beats_pf") in pairs
     assert {(p.a, p.b) for p in by["hierarchical_beats_holistic"]} == {
         ("h-cmaes", "cmaes"),
         ("h-de", "de"),
@@ -263,24 +271,24 @@ def test_paper_pairs_full_and_partial() -> None:
         (("treatment", "psapf"),),
     }
 
-    partial = st.paper_pairs(["pso", "apf", "mine"], layouts_present=["28", "39"])
+    partial = paper_pairs(["pso", "apf", "mine"], layouts_present=["28", "39"])
     assert [p.name for p in partial] == [
         "pso vs apf",
         "apf: 39 vs 28 DOF",
         "pso: 39 vs 28 DOF",
         "mine: 39 vs 28 DOF",
     ]
-    assert st.paper_pairs(["pso", "apf"], layouts_present=["39"]) == [
-        st.Pair("treatment", "pso", "apf", finding="ea_beats_pf")
+    assert paper_pairs(["pso", "apf"], layouts_present=["39"]) == [
+        Pair("treatment", "pso", "apf", finding="ea_beats_pf")
     ]
-    assert st.paper_pairs(["h-pso"], layouts_present=["28"]) == []
+    assert paper_pairs(["h-pso"], layouts_present=["28"]) == []
 
 
 def test_wilcoxon_matches_scipy_and_detects_planted_effect() -> None:
     df = synthetic_results(algorithms={"good": 90.0, "bad": 93.0}, noise_mm=6.0, n_failed=0)
-    res = st.wilcoxon_pairs(df, [st.Pair("treatment", "good", "bad")]).iloc[0]
-    runs = st.run_summary(df)
-    piv = runs.pivot(index=list(st.PROBLEM_KEYS), columns="treatment", values="error_mm")
+    res = wilcoxon_pairs(df, [Pair("treatment", "good", "bad")]).iloc[0]
+    runs = run_summary(df)
+    piv = runs.pivot(index=list(schema.PROBLEM_KEYS), columns="treatment", values="error_mm")
     d = (piv["good"] - piv["bad"]).to_numpy()
     ref = sps.wilcoxon(d)
     assert res["n"] == 40 == d.size
@@ -294,7 +302,7 @@ def test_wilcoxon_matches_scipy_and_detects_planted_effect() -> None:
     assert res["median_diff_mm"] < 0
     assert res["significant"]
     # Swapping the members flips the direction, not the p-value.
-    swapped = st.wilcoxon_pairs(df, [st.Pair("treatment", "bad", "good")]).iloc[0]
+    swapped = wilcoxon_pairs(df, [Pair("treatment", "bad", "good")]).iloc[0]
     assert swapped["better"] == "good"
     assert swapped["p_value"] == pytest.approx(res["p_value"])
     assert swapped["r_minus"] == pytest.approx(res["r_plus"])
@@ -302,7 +310,7 @@ def test_wilcoxon_matches_scipy_and_detects_planted_effect() -> None:
 
 def test_wilcoxon_layout_pair_pairs_layouts_within_algorithm() -> None:
     df = synthetic_results(algorithms={"x": 80.0, "y": 100.0}, n_failed=0)
-    res = st.wilcoxon_pairs(df, st.paper_pairs(["x", "y"]))
+    res = wilcoxon_pairs(df, paper_pairs(["x", "y"]))
     assert list(res["pair"]) == ["x: 39 vs 28 DOF", "y: 39 vs 28 DOF"]
     assert (res["n"] == 2 * 2 * 5).all()  # budget x sequence x seed
     assert (res["better"] == "39").all()
@@ -314,24 +322,22 @@ def test_wilcoxon_degenerate_pairs() -> None:
     # identical copies -> all differences zero
     twin = df[df["algorithm"] == "x"].assign(algorithm="x2", run_id=lambda d: d["run_id"] + "-2")
     both = pd.concat([df, twin], ignore_index=True)
-    res = st.wilcoxon_pairs(
-        both, [st.Pair("treatment", "x", "x2"), st.Pair("treatment", "x", "absent")]
-    )
+    res = wilcoxon_pairs(both, [Pair("treatment", "x", "x2"), Pair("treatment", "x", "absent")])
     tie, absent = res.iloc[0], res.iloc[1]
     assert (tie["better"], tie["p_value"], tie["note"]) == ("tie", 1.0, "all differences are zero")
     assert absent["n"] == 0
     assert np.isnan(absent["p_value"])
     assert "no problem" in absent["note"]
     with pytest.raises(ValueError, match="itself"):
-        st.wilcoxon_pairs(df, [st.Pair("treatment", "x", "x")])
+        wilcoxon_pairs(df, [Pair("treatment", "x", "x")])
 
 
 # ---------------------------------------------------------------------------------------------
 # Findings
 # ---------------------------------------------------------------------------------------------
 def _findings(df: pd.DataFrame) -> pd.DataFrame:
-    w = st.wilcoxon_pairs(df, st.paper_pairs(df["algorithm"].unique(), df["layout"].unique()))
-    return st.evaluate_findings(w).set_index("finding")
+    w = wilcoxon_pairs(df, paper_pairs(df["algorithm"].unique(), df["layout"].unique()))
+    return evaluate_findings(w).set_index("finding")
 
 
 def test_findings_hold_on_paper_like_data() -> None:
@@ -359,24 +365,12 @@ def test_findings_not_testable_without_pairs() -> None:
     assert (f["n_pairs"] == 0).all()
 
 
-# ---------------------------------------------------------------------------------------------
-# The modules behind mocap_gym.bench.stats
-# ---------------------------------------------------------------------------------------------
-def test_stats_reexports_every_public_name_of_its_modules() -> None:
-    from mocap_gym.bench import aggregate, findings, nonparametric, schema
-
-    for mod in (schema, aggregate, nonparametric, findings):
-        for name in mod.__all__:
-            assert getattr(st, name) is getattr(mod, name), (mod.__name__, name)
-            assert name in st.__all__
-
-
 def test_wilcoxon_signed_rank_against_scipy_and_degenerate_input() -> None:
     rng = np.random.default_rng(5)
     x = rng.normal(size=30)
     y = x + rng.normal(0.3, 1.0, size=30)
     y[:3] = x[:3]  # three zero differences, discarded
-    res = st.wilcoxon_signed_rank(x, y)
+    res = wilcoxon_signed_rank(x, y)
     ref = sps.wilcoxon((x - y)[3:])  # the test runs on the non-zero differences
     assert (res.n, res.n_nonzero) == (30, 27)
     assert res.p_value == pytest.approx(ref.pvalue)
@@ -384,9 +378,9 @@ def test_wilcoxon_signed_rank_against_scipy_and_degenerate_input() -> None:
     assert res.r_lower + res.r_higher == pytest.approx(27 * 28 / 2)
     assert res.r_lower > res.r_higher  # x is mostly lower
     assert res.median_diff == pytest.approx(np.median(x - y))
-    same = st.wilcoxon_signed_rank(x, x)
+    same = wilcoxon_signed_rank(x, x)
     assert (same.statistic, same.p_value, same.r_lower, same.r_higher) == (0.0, 1.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="same length"):
-        st.wilcoxon_signed_rank(x, y[:-1])
+        wilcoxon_signed_rank(x, y[:-1])
     with pytest.raises(ValueError, match="NaN"):
-        st.wilcoxon_signed_rank(np.array([1.0, np.nan]), np.array([0.0, 0.0]))
+        wilcoxon_signed_rank(np.array([1.0, np.nan]), np.array([0.0, 0.0]))

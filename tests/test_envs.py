@@ -190,10 +190,47 @@ def test_layouts(toy_sequence, layout):
 def test_resolution_option(toy_sequence):
     env = FrameEnv(sequences=toy_sequence, budget=5, batch_size=5, resolution=(80, 60))
     _, info = env.reset(seed=0, options={"frame": 0})
-    fg = env.tracking.foreground(0)
+    fg = env.sequence_problem.foreground(0)
     assert fg.shape == (4, 60, 80)
     native = toy_sequence.foreground(0).area
     assert np.allclose(fg.area * 4, native, rtol=0.15)  # a quarter of the pixels
     assert info["start_fitness"] < 0.2  # the true pose still fits at the lower resolution
     with pytest.raises(ValueError, match="resolution"):
         FrameEnv(sequences=toy_sequence, resolution=(0, 60))
+
+
+def test_sequences_take_what_a_grid_takes(toy_sequence, tmp_path):
+    """Frame-v0 resolves ``sequences`` with the bench's resolver: a sequence folder, a
+    registered name and a Sequence mix; an unknown name is a ValueError with close matches."""
+    from mocap_gym.datasets.formats.disk_write import save_sequence
+    from mocap_gym.datasets.resolver import register_sequence, unregister_sequence
+
+    folder = save_sequence(toy_sequence, tmp_path / "walk")
+    register_sequence("toy-registered", lambda: toy_sequence)
+    try:
+        env = FrameEnv(sequences=[str(folder), "toy-registered", toy_sequence], budget=10)
+        seen = []
+        for key in (str(folder.resolve()), "toy-registered", 2):
+            _, info = env.reset(options={"sequence": key, "frame": 1})
+            seen.append(info["sequence"])
+            assert np.isfinite(info["start_fitness"])
+        assert seen == ["toy", "toy", "toy"]
+        with pytest.raises(ValueError, match="unknown sequence 'builtin-smal/S1_walking'"):
+            FrameEnv(sequences="builtin-smal/S1_walking")
+        with pytest.raises(ValueError, match="a Sequence or a name a grid takes"):
+            FrameEnv(sequences=[3])
+    finally:
+        unregister_sequence("toy-registered")
+
+
+@pytest.mark.parametrize(("protocol", "start_kept"), [("fair", True), ("paper", False)])
+def test_the_episode_estimate_follows_the_trackers_elitism(toy_sequence, protocol, start_kept):
+    """Starting on the truth and evaluating only far candidates: under ``elitism = "all"``
+    (fair) the episode's best pose is the start pose, under ``"hierarchical"`` (paper) a
+    holistic search keeps its best evaluated, as :class:`FrameSolver` does."""
+    env = FrameEnv(sequences=toy_sequence, budget=4, batch_size=4, protocol=protocol)
+    truth = toy_sequence.poses[1]
+    env.reset(seed=0, options={"frame": 1, "start_pose": truth})
+    *_, truncated, info = env.step(np.full((4, env.dim), 0.9))
+    assert truncated and info["best_fitness"] <= info["start_fitness"]
+    assert np.array_equal(info["best_pose"], truth) == start_kept

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from mocap_gym.cameras import default_rig
-from mocap_gym.datasets.format import (
+from mocap_gym.datasets.formats.disk import (
     SequenceWriter,
     info,
     load_sequence,

@@ -12,9 +12,14 @@ import scipy.io
 
 from mocap_gym.body.skeleton import MARKERS
 from mocap_gym.cameras import default_rig, save_humaneva_cal
-from mocap_gym.datasets.background import BackgroundModel
-from mocap_gym.datasets.c3d import read_c3d
-from mocap_gym.datasets.humaneva import harrington_hips, load_humaneva, read_ofs, virtual_joints
+from mocap_gym.datasets.formats.c3d import read_c3d
+from mocap_gym.datasets.formats.humaneva import (
+    harrington_hips,
+    load_humaneva,
+    read_ofs,
+    virtual_joints,
+)
+from mocap_gym.datasets.synthetic.background import BackgroundModel
 
 W, H = 64, 48
 N_VIDEO = 20  # video frames per camera
@@ -281,7 +286,7 @@ def test_background_model_shadow_suppression():
 
 
 def test_humaneva_sequence_saves_to_disk_format(humaneva_root, tmp_path):
-    from mocap_gym.datasets.format import load_sequence, save_sequence
+    from mocap_gym.datasets.formats.disk import load_sequence, save_sequence
 
     seq = load_humaneva(humaneva_root, cameras=("C1", "C2"), n_frames=4)
     save_sequence(seq, tmp_path / "he", images="png")

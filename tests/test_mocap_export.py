@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from mocap_gym.body.mesh import load_body
 from mocap_gym.body.skeleton import MARKERS
-from mocap_gym.datasets.c3d import read_c3d, write_c3d
+from mocap_gym.datasets.formats.c3d import read_c3d, write_c3d
 from mocap_gym.tracking.export import export_c3d, export_trc, marker_trajectories, read_trc
 
 

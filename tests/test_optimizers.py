@@ -10,8 +10,8 @@ import pytest
 
 import optimizers
 from optimizers.apf import APF, find_beta, survival_rate_of
-from optimizers.base import BudgetExhaustedError
 from optimizers.hierarchical import Hierarchical, apportion
+from optimizers.optimizer import BudgetExhaustedError
 from optimizers.pso import inertia_schedule
 
 D = 10

@@ -9,8 +9,8 @@ import pytest
 import mocap_gym
 from mocap_gym.datasets.sequence import ArraySequence
 from mocap_gym.problem import SequenceProblem
+from mocap_gym.problem.frame_start import start_pose
 from mocap_gym.tracking.optimum import frame_optimum, optimum_baseline
-from mocap_gym.tracking.tracker import start_pose
 
 from mocap_gym_testkit import make_toy_sequence
 

@@ -369,11 +369,11 @@ def test_hulls_are_refined_for_a_close_subject(body):
 
 
 def test_subdivision_is_conforming_and_bounded(body):
-    from mocap_gym.rendering.pyrender_backend import _subdivide
+    from mocap_gym.rendering._hull_subdivision import subdivide
 
     pm = body.parts_model
     for j in (0, 10):
-        p, f = _subdivide(pm.points[j], pm.faces[j], 20.0)
+        p, f = subdivide(pm.points[j], pm.faces[j], 20.0)
         e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
         assert np.linalg.norm(p[e[:, 0]] - p[e[:, 1]], axis=1).max() <= 20.0
         # closed and consistently wound: every directed edge once, its reverse once
@@ -524,14 +524,10 @@ def test_renderers_share_one_context_and_close(rig, body, parts_renderer):
     other.close()  # idempotent
 
 
-def test_gl_camera_helpers_are_public_and_old_names_alias_them():
-    """The GL camera helpers live in rendering.gl_camera; the backend's private names remain."""
-    from mocap_gym.rendering import gl_camera, pyrender_backend
+def test_gl_camera_look_along():
+    """The GL camera helpers live in rendering.gl_camera: a light's pose looks along -z."""
+    from mocap_gym.rendering import gl_camera
 
-    assert pyrender_backend._CV_TO_GL is gl_camera.CV_TO_GL
-    assert pyrender_backend._look_along is gl_camera.look_along
-    assert pyrender_backend._pinhole_coords is gl_camera.pinhole_coords
-    assert pyrender_backend._skew_camera_class is gl_camera.skew_camera_class
     pose = gl_camera.look_along(np.array([0.0, 0.0, -1.0]))
     np.testing.assert_allclose(pose[:3, 2], [0.0, 0.0, 1.0])  # lights shine along their -z
     np.testing.assert_allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-12)

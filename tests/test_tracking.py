@@ -7,14 +7,15 @@ import pandas as pd
 import pytest
 
 from mocap_gym.datasets.motion.bvh import poses_from_skeleton_bvh, read_bvh
-from mocap_gym.envs.problem import Tracking
+from mocap_gym.problem import SequenceProblem
+from mocap_gym.problem.frame_start import frame_rng
 from mocap_gym.tracking.export import export_bvh, export_csv
-from mocap_gym.tracking.tracker import frame_rng, track
+from mocap_gym.tracking.tracker import track
 
 
 @pytest.fixture(scope="module")
 def tracking(toy_sequence):
-    return Tracking(toy_sequence, layout="39")
+    return SequenceProblem(toy_sequence, layout="39")
 
 
 def test_track_reports_every_frame(tracking, toy_sequence):

@@ -201,7 +201,8 @@ def _load_grid(args: argparse.Namespace):
 
 def cmd_run(args: argparse.Namespace) -> int:
     from mocap_gym.bench.grid import GridError
-    from mocap_gym.bench.runner import check_results_dir, finished_runs, run_grid
+    from mocap_gym.bench.results_folder import check_results_dir, finished_runs
+    from mocap_gym.bench.runner import run_grid
 
     _console_logging()
     try:
@@ -259,7 +260,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _n_failed(out: Path) -> int:
-    from mocap_gym.bench.runner import finished_runs
+    from mocap_gym.bench.results_folder import finished_runs
 
     return sum(s == "failed" for s in finished_runs(out).values())
 
@@ -369,9 +370,9 @@ def _anytime_logs(out: Path):
 def cmd_report(args: argparse.Namespace) -> int:
     import pandas as pd
 
-    from mocap_gym.bench import stats
+    from mocap_gym.bench.aggregate import order_algorithms, run_summary
     from mocap_gym.bench.report import markdown_table, write_report
-    from mocap_gym.bench.runner import GRID_JSON, read_grid_json, scan_results
+    from mocap_gym.bench.results_folder import GRID_JSON, read_grid_json, scan_results
 
     try:
         if read_grid_json(args.dir) is None:
@@ -404,7 +405,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         )
     except (ValueError, OSError) as e:
         return _error(str(e))
-    runs = stats.run_summary(df)
+    runs = run_summary(df)
     if not runs.empty:
         pivot = (
             runs.groupby(["treatment", "layout", "budget"])["error_mm"]
@@ -419,7 +420,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             )
         )
         pivot["order"] = pivot["treatment"].map(
-            {t: i for i, t in enumerate(stats.order_algorithms(pivot["treatment"]))}
+            {t: i for i, t in enumerate(order_algorithms(pivot["treatment"]))}
         )
         pivot = pivot.sort_values(["layout", "budget", "order"]).drop(columns="order")
         print("## Mean run error per algorithm × layout × budget (over sequences and seeds)\n")
@@ -452,7 +453,8 @@ def register_list(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    from mocap_gym.bench.grid import Grid, GridError, preset_names, registered_sequences
+    from mocap_gym.bench.grid import Grid, GridError, preset_names
+    from mocap_gym.datasets.resolver import registered_sequences
 
     what = args.what
     if what in (None, "presets"):

@@ -25,7 +25,7 @@ from mocap_gym.bench.cli import one_line, positive_int
 def measure_cells(grid, sample_frames: int = 3, sequence_ref: str | None = None) -> list[dict]:
     """Median seconds per frame of every (algorithm, options, layout, budget) cell of ``grid``."""
     from mocap_gym.datasets.resolver import load_source
-    from mocap_gym.envs.problem import Tracking
+    from mocap_gym.problem import SequenceProblem
     from mocap_gym.tracking.tracker import track
 
     runs = grid.runs()
@@ -37,13 +37,13 @@ def measure_cells(grid, sample_frames: int = 3, sequence_ref: str | None = None)
     if n < 1:
         raise ValueError("sample_frames must be >= 1")
     cells: dict[tuple, dict] = {}
-    trackings: dict[str, Tracking] = {}
+    trackings: dict[str, SequenceProblem] = {}
     for r in runs:
         key = (r.algorithm, r.options, r.layout, r.budget)
         if key in cells:
             continue
         if r.layout not in trackings:
-            trackings[r.layout] = Tracking(
+            trackings[r.layout] = SequenceProblem(
                 seq, layout=r.layout, backend=r.backend, resolution=r.resolution,
                 model_subject=r.model_subject,
             )  # fmt: skip

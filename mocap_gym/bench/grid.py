@@ -37,7 +37,7 @@ sequence that is not there, an unknown layout, bad seeds or frames.
 :meth:`Grid.validate`: :mod:`mocap_gym.bench.grid_checks`.
 
 
-**Custom sequences.** :func:`register_sequence` adds a name → factory for this process;
+**Custom sequences.** :func:`mocap_gym.datasets.resolver.register_sequence` adds a name → factory for this process;
 factories that are module-level functions travel to worker processes by their
 ``module:qualname`` (a lambda or a local function works with the serial executor only).
 """
@@ -64,17 +64,7 @@ from mocap_gym.bench.run_spec import (
 )
 from mocap_gym.bench.run_spec import canonical_json as _canonical_json
 from mocap_gym.bench.run_spec import run_identity as _identity
-
-# Sequences are resolved by mocap_gym.datasets.resolver (one resolver for the package); the
-# names stay importable from here. ``load_sequence`` is the old name of ``load_source``.
 from mocap_gym.datasets.resolver import expand_sequence as _expand_sequence
-from mocap_gym.datasets.resolver import (
-    load_source,
-    register_sequence,
-    registered_sequences,
-    unregister_sequence,
-)
-from mocap_gym.datasets.resolver import load_source as load_sequence
 from mocap_gym.datasets.resolver import suite_index as _suite_index
 from mocap_gym.problem.protocol import DEFAULT_PROTOCOL
 
@@ -86,13 +76,8 @@ __all__ = [
     "GridError",
     "RunSpec",
     "derive_seed",
-    "load_sequence",
-    "load_source",
     "preset_names",
     "preset_path",
-    "register_sequence",
-    "registered_sequences",
-    "unregister_sequence",
 ]
 
 _GRID_KEYS = {

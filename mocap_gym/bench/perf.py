@@ -1,7 +1,7 @@
 """``python -m mocap_gym.bench perf``: evaluations per second of the whole fitness, per backend.
 
 What is timed is the path the environment takes for one batch of candidates
-(:class:`mocap_gym.envs.problem.FrameProblem`): the renderer's
+(:class:`mocap_gym.problem.frame.FrameProblem`): the renderer's
 :meth:`~mocap_gym.rendering.base.SilhouetteRenderer.counts` (validation, forward kinematics,
 posing or skinning, projection, rasterisation and reduction to ``|M|``, ``|M ∧ F|``) followed by
 :func:`mocap_gym.fitness.fitness_from_counts` (the paper's eq. 4–5) and the mean over cameras,

@@ -93,45 +93,46 @@ MASK_QUALITY_COLUMNS = (
 
 
 def _reference_rows(
-    tracking, sequence_name: str, frames: tuple | None, optimum_frames: int | None
+    sp, sequence_name: str, frames: tuple | None, optimum_frames: int | None
 ) -> pd.DataFrame:
     from mocap_gym.fitness.silhouette import fitness_from_counts
+    from mocap_gym.problem.frame_start import frame_indices, start_pose
     from mocap_gym.tracking.optimum import optimum_baseline
-    from mocap_gym.tracking.tracker import frame_indices, hold_baseline, start_pose
+    from mocap_gym.tracking.tracker import hold_baseline
 
-    seq = tracking.sequence
+    seq = sp.sequence
     window = None if frames is None else slice(*frames)
     idx = frame_indices(len(seq), window)
     hold = start_pose(seq, int(idx[0])) if idx.size else None
-    hold_err = hold_baseline(tracking, frames=window)
+    hold_err = hold_baseline(sp, frames=window)
     n = idx.size
     hold_fit = np.empty(n)
     truth_err = np.full(n, np.nan)
     truth_fit = np.full(n, np.nan)
     # the truth as the runs can reach it: the layout's DOF true, the others where every run
     # holds them (at the start pose: an estimate takes the DOF outside the layout from its start)
-    lay = tracking.layout
+    lay = sp.layout
     truth = None if seq.poses is None else lay.to_full(lay.from_full(seq.poses), base=hold)
     for i, t in enumerate(idx):
         ok = truth is not None and np.all(np.isfinite(truth[t]))
         poses = np.stack([hold, truth[t]]) if ok else hold[None]
-        fg = tracking.foreground(int(t))
-        c = tracking.renderer.counts(poses, fg)
+        fg = sp.foreground(int(t))
+        c = sp.renderer.counts(poses, fg)
         fit = fitness_from_counts(c[..., 0], c[..., 1], fg.area).mean(axis=1)
         hold_fit[i] = fit[0]
         if ok:
             truth_fit[i] = fit[1]
-            truth_err[i] = tracking.error_mm(truth[t], int(t))
+            truth_err[i] = sp.error_mm(truth[t], int(t))
     opt_err = np.full(n, np.nan)
     opt_fit = np.full(n, np.nan)
     if optimum_frames and truth is not None and n:
-        o = optimum_baseline(tracking, frames=window, every=-(-n // optimum_frames))
+        o = optimum_baseline(sp, frames=window, every=-(-n // optimum_frames))
         where = np.searchsorted(idx, o.frames)
         opt_err[where], opt_fit[where] = o.error_mm, o.fitness
     return pd.DataFrame(
         {
             "sequence": sequence_name,
-            "layout": tracking.layout.name,
+            "layout": sp.layout.name,
             "frame": idx.astype(np.int64),
             "hold_error_mm": hold_err,
             "hold_fitness": hold_fit,
@@ -150,14 +151,14 @@ def reference_table(
     ``RunSpec``s).
 
     One row per (sequence, layout, protocol, frame) over the frames the grid tracks; the held
-    pose is the one those runs start from (:func:`mocap_gym.tracking.tracker.start_pose`).
+    pose is the one those runs start from (:func:`mocap_gym.problem.frame_start.start_pose`).
     ``optimum_frames``: search the fitness's optimum on at most this many tracked frames of each
     sequence, spread evenly (None or 0: not at all, the optimum columns NaN). Protocols that
     score alike (fitness kind and geometry) share one computation. A sequence that cannot be
     loaded, or two runs of one (sequence, layout) with different source, backend, resolution,
     tracking model or frames, raise ``ValueError``.
     """
-    from mocap_gym.bench.runner import cached_tracking
+    from mocap_gym.bench.runner import cached_sequence_problem
 
     chosen: dict[tuple[str, str, str], object] = {}
     setting_of: dict[tuple[str, str], tuple] = {}
@@ -181,10 +182,10 @@ def reference_table(
         scoring = (name, layout, p.fitness, p.geometry)
         if scoring not in done:
             try:
-                tracking = cached_tracking(spec)
+                sp = cached_sequence_problem(spec)
             except Exception as e:
                 raise ValueError(f"sequence {name!r} ({spec.source}) cannot be loaded: {e}") from e
-            done[scoring] = _reference_rows(tracking, name, spec.frames, optimum_frames)
+            done[scoring] = _reference_rows(sp, name, spec.frames, optimum_frames)
         parts.append(done[scoring].assign(protocol=protocol))
     if not parts:
         return pd.DataFrame({c: pd.Series(dtype=object) for c in REFERENCE_COLUMNS})

@@ -17,7 +17,7 @@ Markdown lines and writes the section's tables.
 (layout, budget, sequence, seed), using the run's mean error over its valid frames; they are
 run over all problems and separately within each (layout, budget). Problems where some
 algorithm has no valid run are dropped (counted in the report). The Wilcoxon pairs are
-matched on the same problems (see :func:`mocap_gym.bench.stats.wilcoxon_pairs`). Any test
+matched on the same problems (see :func:`mocap_gym.bench.findings.wilcoxon_pairs`). Any test
 that the data cannot support (one algorithm, one problem, a missing layout) is skipped and
 the report says why.
 """
@@ -31,10 +31,25 @@ from pathlib import Path
 import pandas as pd
 
 from mocap_gym.bench import figures as fig
-from mocap_gym.bench import stats as st
+from mocap_gym.bench import schema
+from mocap_gym.bench.aggregate import (
+    order_algorithms,
+    problem_table,
+    run_summary,
+    summary_table,
+    treatment_labels,
+)
+from mocap_gym.bench.findings import (
+    FINDINGS,
+    evaluate_findings,
+    findings_by_protocol,
+    paper_pairs,
+    wilcoxon_pairs,
+)
 from mocap_gym.bench.markdown import fmt_cell as _fmt
 from mocap_gym.bench.markdown import fmt_p as _p
 from mocap_gym.bench.markdown import markdown_table
+from mocap_gym.bench.nonparametric import friedman_iman_davenport, holm_vs_control
 from mocap_gym.bench.protocol_compare import protocol_comparison, protocol_comparison_section
 from mocap_gym.bench.report_references import (
     mask_quality_section,
@@ -54,11 +69,11 @@ def _friedman_block(
 ) -> tuple[dict[str, object], pd.DataFrame, pd.DataFrame, str]:
     """Friedman + Holm over ``runs``; returns (summary row, ranks, holm table, markdown)."""
     row: dict[str, object] = {"block": block, "n_problems": 0, "k": 0, "n_dropped": 0}
-    table, dropped = st.problem_table(runs) if not runs.empty else (pd.DataFrame(), 0)
+    table, dropped = problem_table(runs) if not runs.empty else (pd.DataFrame(), 0)
     row.update(n_problems=len(table), k=table.shape[1], n_dropped=dropped)
     try:
-        fr = st.friedman_iman_davenport(table)
-        holm = st.holm_vs_control(table, alpha=alpha)
+        fr = friedman_iman_davenport(table)
+        holm = holm_vs_control(table, alpha=alpha)
     except ValueError as exc:
         row["skipped"] = str(exc)
         return row, pd.DataFrame(), pd.DataFrame(), f"_Skipped: {exc}._\n"
@@ -123,8 +138,8 @@ class _Inputs:
 
     df: pd.DataFrame
     frames: pd.DataFrame  # ok frame rows with a ``treatment`` column
-    runs: pd.DataFrame  # :func:`mocap_gym.bench.stats.run_summary`
-    failed: pd.DataFrame  # :func:`mocap_gym.bench.stats.failed_runs`
+    runs: pd.DataFrame  # :func:`mocap_gym.bench.aggregate.run_summary`
+    failed: pd.DataFrame  # :func:`mocap_gym.bench.schema.failed_runs`
     treatments: list[str]
     layouts: list[str]
     budgets: list[int]
@@ -160,7 +175,7 @@ def write_report(
             (:func:`mocap_gym.bench.reference.reference_table`), or None to leave their
             section out.
         left_out: one line per results file left out of ``df`` and why
-            (:attr:`mocap_gym.bench.runner.StoredResults.problems`), listed under Data.
+            (:attr:`mocap_gym.bench.results_folder.StoredResults.problems`), listed under Data.
         anytime: the anytime logs of the runs (:func:`mocap_gym.bench.anytime.read_ioh`), or
             None; when given, the figures gain a fixed-budget and a fixed-target ECDF view.
         mask_quality: per sequence, the masks against the exact silhouettes
@@ -203,20 +218,20 @@ def write_report(
 
 def _prepare(df: pd.DataFrame, out: Path, alpha: float, references: pd.DataFrame | None) -> _Inputs:
     """Validate ``df``, create the output folders and summarise the results once."""
-    df = st.validate_results(df)
+    df = schema.validate_results(df)
     tables, figures = out / "tables", out / "figures"
     tables.mkdir(parents=True, exist_ok=True)
     figures.mkdir(parents=True, exist_ok=True)
-    frames = st.ok_frames(df)
-    frames["treatment"] = st.treatment_labels(frames) if not frames.empty else []
-    runs = st.run_summary(df)
-    failed = st.failed_runs(df)
+    frames = schema.ok_frames(df)
+    frames["treatment"] = treatment_labels(frames) if not frames.empty else []
+    runs = run_summary(df)
+    failed = schema.failed_runs(df)
     have = not runs.empty
-    treatments = st.order_algorithms(runs["treatment"]) if have else []
+    treatments = order_algorithms(runs["treatment"]) if have else []
     layouts = sorted(runs["layout"].unique()) if have else []
-    protocols = st.protocols(df)
+    protocols = schema.protocols(df)
     if len(protocols) > 1:
-        by_protocol, wilcoxon = st.findings_by_protocol(df, alpha=alpha)
+        by_protocol, wilcoxon = findings_by_protocol(df, alpha=alpha)
     else:
         by_protocol, wilcoxon = None, _paper_wilcoxon(df, treatments, layouts, alpha)
     return _Inputs(
@@ -292,8 +307,8 @@ def _paper_wilcoxon(
     df: pd.DataFrame, treatments: list[str], layouts: list[str], alpha: float
 ) -> pd.DataFrame:
     """The Wilcoxon tests of the paper's pairs present in the results (empty: none)."""
-    pairs = st.paper_pairs(treatments, layouts)
-    return st.wilcoxon_pairs(df, pairs, alpha=alpha) if pairs else pd.DataFrame()
+    pairs = paper_pairs(treatments, layouts)
+    return wilcoxon_pairs(df, pairs, alpha=alpha) if pairs else pd.DataFrame()
 
 
 def _findings_section(inp: _Inputs) -> list[str]:
@@ -301,7 +316,7 @@ def _findings_section(inp: _Inputs) -> list[str]:
     if inp.by_protocol is not None:
         return _protocol_findings_section(inp)
     wil = inp.wilcoxon
-    findings = st.evaluate_findings(
+    findings = evaluate_findings(
         wil if not wil.empty else pd.DataFrame(columns=["finding", "p_value"]), alpha=inp.alpha
     )
     for i, r in findings.iterrows():
@@ -349,9 +364,9 @@ def _protocol_findings_section(inp: _Inputs) -> list[str]:
     wide = (
         table.assign(cell=table.apply(cell, axis=1))
         .pivot(index="finding", columns="protocol", values="cell")
-        .reindex(index=list(st.FINDINGS), columns=inp.protocols)
+        .reindex(index=list(FINDINGS), columns=inp.protocols)
     )
-    wide.index = [st.FINDINGS[k] for k in wide.index]
+    wide.index = [FINDINGS[k] for k in wide.index]
     wide = wide.rename_axis("finding").reset_index()
     return [
         "## Findings across tracking protocols",
@@ -380,7 +395,7 @@ def _protocol_comparison_section(inp: _Inputs) -> list[str]:
 
 def _summary_section(inp: _Inputs) -> list[str]:
     """Mean / median error per cell (with the hold column when references are given)."""
-    summary = st.summary_table(inp.df)
+    summary = summary_table(inp.df)
     summary.to_csv(inp.tables / "summary.csv", index=False)
     md = ["## Mean and median error per algorithm × layout × budget × sequence", ""]
     if summary.empty:
@@ -438,9 +453,7 @@ def _wilcoxon_section(inp: _Inputs) -> list[str]:
     wil = inp.wilcoxon
     md = ["## Wilcoxon signed-rank tests for the paper's pairs", ""]
     if wil.empty:
-        reasons = "; ".join(
-            _finding_requirement(k, inp.treatments, inp.layouts) for k in st.FINDINGS
-        )
+        reasons = "; ".join(_finding_requirement(k, inp.treatments, inp.layouts) for k in FINDINGS)
         return [*md, "_No pair could be formed: " + reasons + "._", ""]
     show = wil[
         [

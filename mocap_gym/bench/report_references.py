@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mocap_gym.bench import stats as st
+from mocap_gym.bench.aggregate import order_algorithms
 from mocap_gym.bench.markdown import markdown_table
 
 __all__ = [
@@ -93,7 +93,7 @@ def reference_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) ->
             "error_when_fitting_truth_mm": "error there (mm)",
         }
     )
-    order = {t: i for i, t in enumerate(st.order_algorithms(comp["treatment"]))}
+    order = {t: i for i, t in enumerate(order_algorithms(comp["treatment"]))}
     comp = comp.sort_values(
         ["layout", "budget", "treatment"],
         key=lambda c: c.map(order) if c.name == "treatment" else c,

@@ -40,6 +40,8 @@ __all__ = [
     "load_results",
     "read_grid_json",
     "scan_results",
+    "statuses",
+    "write_grid_json",
     "write_run",
 ]
 
@@ -83,7 +85,7 @@ def read_grid_json(out: str | os.PathLike[str]) -> dict[str, Any] | None:
 
 
 def _check_grid_json(path: Path, meta: dict[str, Any]) -> None:
-    """Refuse a grid.json of this format whose fields are not what :func:`_write_grid_json`
+    """Refuse a grid.json of this format whose fields are not what :func:`write_grid_json`
     writes: ``grid`` must load as a :class:`Grid` and ``context`` must be that grid's."""
     for key in ("context", "grid"):
         if not isinstance(meta.get(key), dict):
@@ -184,7 +186,7 @@ def code_version() -> dict[str, Any]:
     return out
 
 
-def _write_grid_json(out: Path, grid: Grid, code: dict[str, Any]) -> None:
+def write_grid_json(out: Path, grid: Grid, code: dict[str, Any]) -> None:
     import mocap_gym
 
     meta = {
@@ -389,10 +391,10 @@ def _one_copy_per_run(df: pd.DataFrame, files: list[Path]) -> tuple[pd.DataFrame
 def finished_runs(out: str | os.PathLike[str]) -> dict[str, str]:
     """run_id → status ("ok" / "failed") of every usable run stored in ``out`` (the run id
     inside each file; see :func:`scan_results` for the files left out)."""
-    return _statuses(scan_results(out).table)
+    return statuses(scan_results(out).table)
 
 
-def _statuses(table: pd.DataFrame) -> dict[str, str]:
+def statuses(table: pd.DataFrame) -> dict[str, str]:
     if table.empty:
         return {}
     failed = table.groupby("run_id", sort=False)["status"].agg(lambda s: (s == "failed").any())

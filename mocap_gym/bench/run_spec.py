@@ -6,7 +6,7 @@ its RNG seed is ``SeedSequence(grid_seed, spawn_key=<8 words of the same hash>)`
 63-bit int, so every run's result is the same whatever the executor, the worker count or the
 order of execution. The ``seed`` column of the results is the seed *index* (0..n−1), shared by
 every algorithm and layout of a problem, which is what the paired statistics need (the
-problem of :mod:`mocap_gym.bench.stats` is (layout, budget, sequence, seed)); the derived RNG
+problem of :mod:`mocap_gym.bench.aggregate` is (layout, budget, sequence, seed)); the derived RNG
 seed is stored as ``rng_seed``.
 """
 
@@ -32,7 +32,7 @@ __all__ = [
 ]
 
 #: Version of the run identity and results layout. A results folder written with another
-#: version is refused (see :func:`mocap_gym.bench.runner.check_results_dir`).
+#: version is refused (see :func:`mocap_gym.bench.results_folder.check_results_dir`).
 FORMAT_VERSION = 2  # 2: the protocol is part of every run's identity
 
 HIER_PREFIX = "h-"  # an algorithm named "h-<optimizer>" is the hierarchical variant

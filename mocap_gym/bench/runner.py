@@ -8,7 +8,7 @@ folder ``DIR``::
     DIR/bench.log             what happened, run by run (appended to by every invocation)
     DIR/runs/<run_id>.parquet one file per finished run (ok or failed), written atomically
 
-**Rows.** One per (run, frame), the schema of :func:`mocap_gym.bench.stats.validate_results`:
+**Rows.** One per (run, frame), the schema of :func:`mocap_gym.bench.schema.validate_results`:
 ``algorithm, options, layout, budget, sequence, seed, frame, error_mm, fitness, evaluations,
 wall_s, run_id, status, traceback``, plus ``best_fitness`` (best fitness evaluated in the
 frame), ``rng_seed`` (the seed given to the tracker) and ``sequence_ref`` (the grid's
@@ -31,7 +31,7 @@ the grid stored in ``DIR`` without naming it again). A folder written with anoth
 holds no ``grid.json`` is refused before any run starts. Adding algorithms, budgets, sequences
 or seeds to a grid and running it into the same folder runs only the new runs.
 
-**Workers** keep the sequences and :class:`~mocap_gym.envs.problem.Tracking` objects they
+**Workers** keep the sequences and :class:`~mocap_gym.problem.frame.SequenceProblem` objects they
 loaded (per process and thread, a small LRU), so a worker does not re-read a sequence for each
 run.
 
@@ -58,41 +58,28 @@ import numpy as np
 import pandas as pd
 
 from mocap_gym.bench.grid import Grid, GridError, RunSpec
-from mocap_gym.bench.results_folder import (  # re-exported: the results folder's API
+from mocap_gym.bench.results_folder import (
     COLUMNS,
     GRID_JSON,
     LOG,
     RUNS,
-    StoredResults,
-    _statuses,
-    _write_grid_json,
     check_results_dir,
     code_version,
-    finished_runs,
-    load_results,
     read_grid_json,
     scan_results,
+    statuses,
+    write_grid_json,
     write_run,
 )
 from mocap_gym.datasets.resolver import load_source
 
 __all__ = [
-    "COLUMNS",
-    "GRID_JSON",
     "RunSummary",
-    "StoredResults",
-    "cached_tracking",
-    "check_results_dir",
-    "code_version",
+    "cached_sequence_problem",
     "execute_run",
     "failed_table",
-    "finished_runs",
     "grid_from_dir",
-    "load_results",
-    "read_grid_json",
     "run_grid",
-    "scan_results",
-    "write_run",
 ]
 
 log = logging.getLogger("mocap_gym.bench")
@@ -119,22 +106,22 @@ class _LRU:
         return value
 
 
-_local = threading.local()  # per thread: Tracking caches the current frame's foreground
+_local = threading.local()  # per thread: a SequenceProblem caches the current frame's foreground
 
 
 def _caches() -> tuple[_LRU, _LRU]:
     if not hasattr(_local, "sequences"):
         _local.sequences = _LRU(4)
-        _local.trackings = _LRU(8)
-    return _local.sequences, _local.trackings
+        _local.sequence_problems = _LRU(8)
+    return _local.sequences, _local.sequence_problems
 
 
-def cached_tracking(spec: RunSpec):
+def cached_sequence_problem(spec: RunSpec):
     """The :class:`~mocap_gym.problem.SequenceProblem` of ``spec`` under its protocol (cached
     in this thread)."""
     from mocap_gym.problem import sequence_problem
 
-    sequences, trackings = _caches()
+    sequences, problems = _caches()
     p = spec.protocol_object()
     key = (
         spec.source, spec.layout, spec.backend, spec.resolution, spec.model_subject,
@@ -152,7 +139,7 @@ def cached_tracking(spec: RunSpec):
             model_subject=spec.model_subject,
         )
 
-    return trackings.get(key, make)
+    return problems.get(key, make)
 
 
 def _base_columns(spec: RunSpec, n: int) -> dict[str, Any]:
@@ -194,9 +181,9 @@ def execute_run(spec: RunSpec, progress: bool = False) -> pd.DataFrame:
 
     t0 = time.perf_counter()
     try:
-        tracking = cached_tracking(spec)
+        sp = cached_sequence_problem(spec)
         res = track(
-            tracking,
+            sp,
             spec.optimizer,
             json.loads(spec.options),
             protocol=spec.protocol_object(),
@@ -337,11 +324,11 @@ def run_grid(
                 meta.get("code"),
                 code,
             )
-        _write_grid_json(out, grid, code)
+        write_grid_json(out, grid, code)
         stored = scan_results(out)
         for line in stored.problems:
             log.warning("%s", line)
-        done = _statuses(stored.table)
+        done = statuses(stored.table)
         todo = [
             r for r in runs if r.run_id not in done or (retry_failed and done[r.run_id] == "failed")
         ]

@@ -13,7 +13,4 @@
 * :mod:`~mocap_gym.datasets.resolver`: one resolver from a name (suite, ``suite/sequence``,
   registered name, ``module:function``) to a Sequence, used by the bench and the CLIs;
 * :mod:`~mocap_gym.datasets.cli`: ``python -m mocap_gym.data generate | info | show``.
-
-The modules' earlier flat paths (``mocap_gym.datasets.format``, ``.recording``, ``.scene``,
-``.background``, ``.humaneva``, ``.c3d``, ``.video``) still import: each is the moved module.
 """

@@ -169,7 +169,7 @@ class ControlEnv(SequenceEpisodes, gym.Env):
         if i not in self._solvers:
             name = f"h-{self.optimizer}" if self.hierarchical else self.optimizer
             self._solvers[i] = FrameSolver(
-                self._tracking(i), name, self.budget, self.protocol, self.options
+                self._sequence_problem(i), name, self.budget, self.protocol, self.options
             )
         return self._solvers[i]
 
@@ -203,7 +203,7 @@ class ControlEnv(SequenceEpisodes, gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         frame, start = self._choose_episode(options, advance=self.episode == "frame")
-        seq = self.tracking.sequence
+        seq = self.sequence_problem.sequence
         self._start_frame(frame, start)
         self._done = False
         self._errors: list[float] = []
@@ -268,7 +268,7 @@ class ControlEnv(SequenceEpisodes, gym.Env):
         self._stagnation = 0 if after < before else self._stagnation + 1
         info: dict[str, Any] = {
             "frame": p.frame,
-            "sequence": self.tracking.sequence.name,
+            "sequence": self.sequence_problem.sequence.name,
             "evaluations": p.evaluations,
             "best_fitness": after,
             "clipped": clipped,
@@ -286,7 +286,7 @@ class ControlEnv(SequenceEpisodes, gym.Env):
             self._last = (self._seq_index, p.frame, estimate)
             if self.reward_mode == "final":
                 reward = info["reward_final"] = -float(after)
-            seq = self.tracking.sequence
+            seq = self.sequence_problem.sequence
             if self.episode == "sequence" and p.frame + 1 < len(seq):
                 self._start_frame(p.frame + 1, self.solver.predict(estimate))
             else:

@@ -48,15 +48,34 @@ def problem_args(
     return p, dict(kwargs, fitness=p.fitness, geometry=p.geometry, **radii)
 
 
-def resolve_sequence(seq: str | Sequence) -> Sequence:
-    """A :class:`Sequence` from itself or from a suite name such as ``"builtin-small/S1_walking"``."""
-    if isinstance(seq, Sequence):
-        return seq
-    if isinstance(seq, str):
-        from mocap_gym.datasets.suites import get_sequence
+def expand_sequences(specs: Any) -> list[tuple[str, str, Sequence | str]]:
+    """``[(reference, name, Sequence or source)]`` of an env's ``sequences``: a Sequence as
+    itself; a string as a grid's sequence entry (a suite, ``"suite/sequence"``, a registered
+    name, ``"package.module:function"`` or a sequence folder), expanded by the resolver the
+    bench uses (:func:`mocap_gym.datasets.resolver.expand_sequence`; loaded when first used)."""
+    from mocap_gym.datasets.resolver import expand_sequence, suite_index
 
-        return get_sequence(seq)
-    raise ValueError(f"a sequence must be a Sequence or a suite name, got {type(seq).__name__}")
+    entries = list(specs) if isinstance(specs, list | tuple) else [specs]
+    if not entries:
+        raise ValueError("sequences must name at least one sequence")
+    out: list[tuple[str, str, Sequence | str]] = []
+    index = None
+    for entry in entries:
+        if isinstance(entry, Sequence):
+            out.append((entry.name, entry.name, entry))
+            continue
+        if not isinstance(entry, str):
+            raise ValueError(
+                "a sequence must be a Sequence or a name a grid takes (a suite, 'suite/sequence', "
+                f"a registered name, 'package.module:function' or a folder), got "
+                f"{type(entry).__name__}"
+            )
+        index = suite_index() if index is None else index
+        items, problem = expand_sequence(entry, index)
+        if problem:
+            raise ValueError(problem)
+        out.extend(items)
+    return out
 
 
 class SequenceEpisodes:
@@ -68,35 +87,38 @@ class SequenceEpisodes:
     the sequence's initial pose for frame 0, and the ground-truth pose of frame t−1 otherwise).
     """
 
-    def _init_sequences(self, sequences: Any, tracking_args: dict) -> None:
-        seqs = list(sequences) if isinstance(sequences, list | tuple) else [sequences]
-        if not seqs:
-            raise ValueError("sequences must name at least one sequence")
-        self._seq_specs = seqs
-        self._tracking_args = dict(tracking_args)
-        self._trackings: dict[int, SequenceProblem] = {}
+    def _init_sequences(self, sequences: Any, problem_args: dict) -> None:
+        self._seq_specs = expand_sequences(sequences)  # (reference, name, Sequence or source)
+        self._problem_args = dict(problem_args)
+        self._sequence_problems: dict[int, SequenceProblem] = {}
         self._seq_index = 0
         self._last: tuple[int, int, np.ndarray] | None = None  # (sequence, frame, estimate)
 
-    def _tracking(self, i: int) -> SequenceProblem:
-        if i not in self._trackings:
-            self._seq_specs[i] = resolve_sequence(self._seq_specs[i])
-            self._trackings[i] = SequenceProblem(self._seq_specs[i], **self._tracking_args)
-        return self._trackings[i]
+    def _sequence_problem(self, i: int) -> SequenceProblem:
+        if i not in self._sequence_problems:
+            ref, name, seq = self._seq_specs[i]
+            if isinstance(seq, str):
+                from mocap_gym.datasets.resolver import load_source
+
+                seq = load_source(seq)
+                self._seq_specs[i] = (ref, name, seq)
+            self._sequence_problems[i] = SequenceProblem(seq, **self._problem_args)
+        return self._sequence_problems[i]
 
     @property
-    def tracking(self) -> SequenceProblem:
-        return self._tracking(self._seq_index)
+    def sequence_problem(self) -> SequenceProblem:
+        return self._sequence_problem(self._seq_index)
 
     def _seq_lookup(self, key: Any) -> int:
         if isinstance(key, int | np.integer):
             if not 0 <= int(key) < len(self._seq_specs):
                 raise ValueError(f"sequence index {key} out of range 0..{len(self._seq_specs) - 1}")
             return int(key)
-        names = [s.name if isinstance(s, Sequence) else s for s in self._seq_specs]
-        if key not in names:
-            raise ValueError(f"unknown sequence {key!r}; this env has {names}")
-        return names.index(key)
+        for i, (ref, name, _) in enumerate(self._seq_specs):
+            if key in (ref, name):
+                return i
+        names = [name for _, name, _ in self._seq_specs]
+        raise ValueError(f"unknown sequence {key!r}; this env has {names}")
 
     def _choose_episode(self, options: dict | None, advance: bool = True) -> tuple[int, np.ndarray]:
         """Apply the reset rule: returns (frame, start pose (51,))."""
@@ -113,7 +135,7 @@ class SequenceEpisodes:
             if i != self._seq_index:
                 self._last = None
             self._seq_index = i
-        seq = self.tracking.sequence
+        seq = self.sequence_problem.sequence
         last = self._last if self._last and self._last[0] == self._seq_index else None
         if "frame" in options:
             frame = check_int("reset option 'frame'", options["frame"], 0)

@@ -10,7 +10,7 @@ from gymnasium import spaces
 
 from mocap_gym.datasets.sequence import Sequence
 from mocap_gym.envs.episodes import SequenceEpisodes, check_int, problem_args
-from mocap_gym.problem import FrameProblem, Protocol
+from mocap_gym.problem import FrameProblem, Protocol, elitist_estimate
 
 OBSERVATION_KEYS = (
     "best_x",
@@ -77,7 +77,7 @@ class FrameEnv(SequenceEpisodes, gym.Env):
     ## Arguments
     | parameter | type | default | meaning |
     |---|---|---|---|
-    | sequences | str, Sequence or list | "builtin-small/S1_walking" | what to track |
+    | sequences | str, Sequence or list | "builtin-small/S1_walking" | what to track: Sequences, or what a grid's ``sequences`` takes (a suite, "suite/sequence", a registered name, "package.module:function", a sequence folder) |
     | layout | str | "39" | DOF layout: "28", "39" or "51" |
     | budget | int | 500 | fitness evaluations per frame |
     | batch_size | int | 10 | candidates per step |
@@ -98,8 +98,10 @@ class FrameEnv(SequenceEpisodes, gym.Env):
     episode's end only.
 
     ## Version History
-    * v0: initial version; ``protocol`` added (under ``elitism = "none"`` the episode's best
-      pose is the best evaluated even when the start pose fits better).
+    * v0: initial version; ``protocol`` added. The episode's best pose is the best evaluated,
+      under :func:`~mocap_gym.problem.solver.elitist_estimate` (the trackers' rule: with
+      ``elitism = "all"`` the start pose when it fits better); ``sequences`` takes what a grid
+      takes (:mod:`mocap_gym.datasets.resolver`).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
@@ -149,13 +151,13 @@ class FrameEnv(SequenceEpisodes, gym.Env):
             check_int("mask_size width", mask_size[0], 1),
             check_int("mask_size height", mask_size[1], 1),
         )
-        tracking = self._tracking(0)
-        d = tracking.layout.dim
+        sp = self._sequence_problem(0)
+        d = sp.layout.dim
         self.dim = d
-        is_t = np.array([a.startswith("t") for _, a in tracking.layout.dofs])
+        is_t = np.array([a.startswith("t") for _, a in sp.layout.dofs])
         self._pose_bound = np.where(is_t, 1e5, np.pi)
         self.action_space = spaces.Box(-1.0, 1.0, (self.batch_size, d), np.float64)
-        v = tracking.sequence.n_cameras
+        v = sp.sequence.n_cameras
         w, h = self.mask_size
         all_spaces = {
             "best_x": spaces.Box(-1.0, 1.0, (d,), np.float64),
@@ -183,7 +185,7 @@ class FrameEnv(SequenceEpisodes, gym.Env):
             elif k == "budget_left":
                 out[k] = np.array([p.remaining / p.budget])
             elif k == "start_pose":
-                v = self.tracking.layout.from_full(p.start_pose)
+                v = self.sequence_problem.layout.from_full(p.start_pose)
                 rot = self._pose_bound == np.pi
                 v[rot] = (v[rot] + np.pi) % (2 * np.pi) - np.pi
                 out[k] = np.clip(v, -self._pose_bound, self._pose_bound)
@@ -195,7 +197,7 @@ class FrameEnv(SequenceEpisodes, gym.Env):
                 import cv2
 
                 w, h = self.mask_size
-                m = self.tracking.foreground(p.frame).u8
+                m = self.sequence_problem.foreground(p.frame).u8
                 out[k] = np.stack(
                     [cv2.resize(mi * 255, (w, h), interpolation=cv2.INTER_AREA) >= 128 for mi in m]
                 ).astype(np.uint8)
@@ -211,7 +213,7 @@ class FrameEnv(SequenceEpisodes, gym.Env):
             "evaluations": p.evaluations,
             "budget": p.budget,
             "frame": p.frame,
-            "sequence": self.tracking.sequence.name,
+            "sequence": self.sequence_problem.sequence.name,
             "start_fitness": p.start_fitness,
             "reward_improvement": reward,
         }
@@ -220,8 +222,7 @@ class FrameEnv(SequenceEpisodes, gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         frame, start = self._choose_episode(options)
-        tracking = self.tracking
-        self.problem = tracking.problem(frame, start, self.budget)
+        self.problem = self.sequence_problem.problem(frame, start, self.budget)
         self._recent_x = np.zeros((self.recent, self.dim))
         self._recent_f = np.ones(self.recent)
         self._truncated = False
@@ -254,10 +255,8 @@ class FrameEnv(SequenceEpisodes, gym.Env):
         fitness[:n] = f
         info = self._info(fitness, n, reward)
         self._truncated = p.remaining == 0
-        if self._truncated:
-            elitist = self.protocol.elitism != "none"
-            start_wins = elitist and not p.best_fitness <= p.start_fitness
-            best = p.start_pose.copy() if start_wins else p.best_pose()
+        if self._truncated:  # the estimate: the best evaluated, under FrameSolver's elitism
+            best, _ = elitist_estimate(self.protocol, p, p.best_pose(), p.best_fitness)
             info["best_pose"] = best
             info["error_mm"] = p.error_mm(best)
             self._last = (self._seq_index, p.frame, best)

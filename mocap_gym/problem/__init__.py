@@ -7,26 +7,21 @@
   layout and fitness) and :class:`FrameProblem` (one frame: normalised box, budgeted fitness,
   eq.-20 error).
 * :mod:`~mocap_gym.problem.algorithm`: what a zoo name means (``"h-"`` names, PSAPF's
-  partitions), the per-frame seed, the start pose.
+  partitions).
+* :mod:`~mocap_gym.problem.frame_start`: the frames a run tracks, each frame's seed, the first
+  start pose.
 * :mod:`~mocap_gym.problem.solver`: :class:`FrameSolver`, which builds each frame's optimizer as
   the protocol says, runs it, and picks the estimate.
 """
 
-from mocap_gym.problem.algorithm import (
-    AlgorithmSpec,
-    Hierarchy,
-    frame_indices,
-    frame_rng,
-    parse_algorithm,
-    start_pose,
-)
+from mocap_gym.problem.algorithm import AlgorithmSpec, Hierarchy, parse_algorithm
 from mocap_gym.problem.frame import (
-    BudgetExhausted,
     FrameProblem,
     SequenceProblem,
     resolve_model_body,
     score_counts,
 )
+from mocap_gym.problem.frame_start import frame_indices, frame_rng, start_pose
 from mocap_gym.problem.protocol import (
     DEFAULT_PROTOCOL,
     FAMILIES,
@@ -42,6 +37,7 @@ from mocap_gym.problem.protocol import (
 from mocap_gym.problem.solver import (
     FrameOutcome,
     FrameSolver,
+    elitist_estimate,
     sequence_problem,
     validate_algorithm,
 )
@@ -51,7 +47,6 @@ __all__ = [
     "FAMILIES",
     "PROTOCOLS",
     "AlgorithmSpec",
-    "BudgetExhausted",
     "FrameOutcome",
     "FrameProblem",
     "FrameSolver",
@@ -59,6 +54,7 @@ __all__ = [
     "Protocol",
     "SearchRules",
     "SequenceProblem",
+    "elitist_estimate",
     "family_of",
     "frame_indices",
     "frame_rng",

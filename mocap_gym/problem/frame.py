@@ -24,8 +24,9 @@ from mocap_gym.body.mesh import SUBJECTS, BodyModel, load_body
 from mocap_gym.datasets.sequence import Sequence
 from mocap_gym.fitness import FITNESS, fitness_from_counts
 from mocap_gym.rendering.foreground import Foreground
+from optimizers.optimizer import BudgetExhaustedError
 
-__all__ = ["BudgetExhausted", "FrameProblem", "SequenceProblem", "resolve_model_body"]
+__all__ = ["FrameProblem", "SequenceProblem", "resolve_model_body"]
 
 
 FITNESS_KINDS = tuple(FITNESS)
@@ -40,10 +41,6 @@ def score_counts(counts: np.ndarray, fg: Foreground, kind: str = "silhouette") -
         counts[..., 0], counts[..., 1], fg.area, kind=kind, image_area=float(h * w)
     )
     return per_cam.mean(axis=1)
-
-
-class BudgetExhausted(RuntimeError):
-    """Raised when a problem is asked to evaluate more candidates than its budget allows."""
 
 
 def resolve_model_body(model_subject: str, sequence: Sequence) -> BodyModel:
@@ -217,11 +214,6 @@ class FrameProblem:
         self._trace_e: list[np.ndarray] = []
 
     @property
-    def tracking(self) -> SequenceProblem:
-        """The :class:`SequenceProblem` (its former name, kept for old callers)."""
-        return self.sequence_problem
-
-    @property
     def dim(self) -> int:
         return self.sequence_problem.layout.dim
 
@@ -278,7 +270,7 @@ class FrameProblem:
     def evaluate_checked(self, x: np.ndarray) -> np.ndarray:
         """:meth:`evaluate` for candidates that :meth:`check_candidates` returned."""
         if len(x) > self.remaining:
-            raise BudgetExhausted(
+            raise BudgetExhaustedError(
                 f"asked for {len(x)} evaluations with {self.remaining} left of {self.budget}"
             )
         if not len(x):

@@ -30,7 +30,13 @@ from mocap_gym.problem.algorithm import AlgorithmSpec, Hierarchy, parse_algorith
 from mocap_gym.problem.frame import FrameProblem, SequenceProblem
 from mocap_gym.problem.protocol import Protocol, resolve_protocol
 
-__all__ = ["FrameOutcome", "FrameSolver", "sequence_problem", "validate_algorithm"]
+__all__ = [
+    "FrameOutcome",
+    "FrameSolver",
+    "elitist_estimate",
+    "sequence_problem",
+    "validate_algorithm",
+]
 
 
 def sequence_problem(
@@ -294,8 +300,7 @@ class FrameSolver:
                 f_est = float(problem.evaluate(x[None])[0])
             else:
                 f_est = float(problem.fitness_of(estimate[None])[0])
-            if not f_est <= problem.start_fitness:
-                estimate, kept = problem.start_pose.copy(), True
+            estimate, kept = elitist_estimate(self.protocol, problem, estimate, f_est)
         if self._carries():
             state = opt.warm_state() if hasattr(opt, "warm_state") else None
             self._warm = None if state is None else (state, problem.start_pose.copy())
@@ -322,6 +327,19 @@ class FrameSolver:
             start_kept=kept,
             trace=problem.trace if self.record else None,
         )
+
+
+def elitist_estimate(
+    protocol: Protocol, problem: FrameProblem, estimate: np.ndarray, fitness: float
+) -> tuple[np.ndarray, bool]:
+    """The frame's estimate under the protocol's start-pose elitism, and whether the start pose
+    was kept: under ``elitism = "all"`` the start pose replaces an ``estimate`` (51,) whose
+    ``fitness`` is not at least as good as the start's (``docs/protocols.md``); under
+    ``"hierarchical"`` and ``"none"`` the estimate stands (a hierarchical step's own elitism
+    acts inside the optimizer). :meth:`FrameSolver.end` and the environments use this rule."""
+    if protocol.elitism == "all" and not fitness <= problem.start_fitness:
+        return problem.start_pose.copy(), True
+    return estimate, False
 
 
 class _LayoutOnly:

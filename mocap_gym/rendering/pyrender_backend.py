@@ -90,23 +90,10 @@ from mocap_gym.rendering.gl import (
 )
 from mocap_gym.rendering.gl_camera import (
     CV_TO_GL,
-    MAX_UNDISTORT_ERROR,  # noqa: F401 - re-exported (its earlier home)
     look_along,
     pinhole_coords,
     skew_camera_class,
 )
-
-# The earlier private names (mocap_gym.rendering.scene_gl used them), kept as aliases.
-_CV_TO_GL = CV_TO_GL
-_look_along = look_along
-_pinhole_coords = pinhole_coords
-_skew_camera_class = skew_camera_class
-# ... and the view and hull helpers now in _camera_view and _hull_subdivision.
-_View = CameraView
-_distortion_radius = distortion_radius
-_edges = unique_edges
-_subdivide = subdivide
-_Hull = Hull
 
 __all__ = ["PyrenderRenderer"]
 
@@ -193,7 +180,7 @@ class PyrenderRenderer(SharedContextUser, SilhouetteRenderer):
         warp = distortion == "warp"
 
         # --- the canvas: the image at scale s, or (warp) every camera's undistorted pinhole,
-        # padded to cover its image's rays. _pinhole_coords also rejects folding calibrations.
+        # padded to cover its image's rays. pinhole_coords also rejects folding calibrations.
         s = self.supersample
         coords = [pinhole_coords(c) for c in rig.cameras]
         pads, need_w, need_h = [], W, H

@@ -15,7 +15,7 @@ Frames are numbered from ``first_frame`` (1 by default), time is ``(frame - firs
 seconds; unknown (NaN) coordinates are left empty, as OpenSim reads them. Coordinates are in the
 world frame of the tracking (millimetres, Z up); ``y_up=True`` turns them to OpenSim's Y-up
 convention (``(x, y, z) -> (x, z, -y)``). C3D files (:func:`export_c3d`) are written through the
-``c3d`` package (:func:`mocap_gym.datasets.c3d.write_c3d`): float32 mm, one point per marker,
+``c3d`` package (:func:`mocap_gym.datasets.formats.c3d.write_c3d`): float32 mm, one point per marker,
 NaN written as invalid.
 """
 
@@ -84,7 +84,7 @@ def marker_trajectories(result_or_markers: Any, body: BodyModel | None = None) -
     if poses is not None:
         if body is None:
             raise ValueError(
-                "body (the tracking model, e.g. Tracking.body) is needed to turn poses into markers"
+                "body (the tracking model, e.g. SequenceProblem.body) is needed to turn poses into markers"
             )
         return body.markers(real_array(poses, "poses (radians, mm)", (None, 51)))
     return real_array(result_or_markers, "markers (mm)", (None, None, 3), allow_nan=True)
@@ -226,9 +226,9 @@ def export_c3d(
 ) -> Path:
     """Write marker trajectories as a C3D file (float32, mm) through the ``c3d`` package.
 
-    Arguments as :func:`export_trc`. Read it back with :func:`mocap_gym.datasets.c3d.read_c3d`.
+    Arguments as :func:`export_trc`. Read it back with :func:`mocap_gym.datasets.formats.c3d.read_c3d`.
     """
-    from mocap_gym.datasets.c3d import write_c3d
+    from mocap_gym.datasets.formats.c3d import write_c3d
 
     markers, fps, names = _export_args(result_or_markers, fps, names, body, y_up)
     return write_c3d(path, markers, names, fps, first_frame=_check_first_frame(first_frame))

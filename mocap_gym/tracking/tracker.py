@@ -41,10 +41,7 @@ from mocap_gym.problem import (
     start_pose,
 )
 
-__all__ = ["TrackResult", "frame_indices", "frame_rng", "hold_baseline", "start_pose", "track"]
-
-#: Former name of :class:`mocap_gym.problem.SequenceProblem`.
-Tracking = SequenceProblem
+__all__ = ["TrackResult", "hold_baseline", "track"]
 
 
 @dataclass
@@ -266,7 +263,7 @@ def _track(
 
 
 def hold_baseline(
-    sequence: Sequence | Tracking, layout: str = "39", frames: range | slice | None = None
+    sequence: Sequence | SequenceProblem, layout: str = "39", frames: range | slice | None = None
 ) -> np.ndarray:
     """Per-frame error (mm, eq. 20) of *not tracking*: holding the start pose on every frame.
 
@@ -276,10 +273,14 @@ def hold_baseline(
     true pose (mask noise, model/subject mismatch) can do worse. Returns one value per frame of
     ``frames``, NaN where the truth is invalid.
     """
-    tracking = sequence if isinstance(sequence, Tracking) else Tracking(sequence, layout=layout)
-    seq = tracking.sequence
+    sp = (
+        sequence
+        if isinstance(sequence, SequenceProblem)
+        else SequenceProblem(sequence, layout=layout)
+    )
+    seq = sp.sequence
     idx = frame_indices(len(seq), frames)
     if idx.size == 0:
         return np.zeros(0)
     held = start_pose(seq, int(idx[0]))
-    return np.array([tracking.error_mm(held, int(t)) for t in idx])
+    return np.array([sp.error_mm(held, int(t)) for t in idx])

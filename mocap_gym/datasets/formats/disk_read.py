@@ -19,8 +19,8 @@ from mocap_gym.datasets.formats.disk_schema import (
     _read_meta,
     check_ground_truth,
 )
+from mocap_gym.datasets.formats.video import VideoReader
 from mocap_gym.datasets.sequence import Sequence, lru_get
-from mocap_gym.datasets.video import VideoReader
 
 __all__ = ["DiskSequence", "info", "load_sequence"]
 

@@ -44,7 +44,7 @@ toolbox). That model is not reimplemented here. Two sources are accepted instead
    so errors computed on these are not comparable with published HumanEva numbers. Pass
    ``joint_rules`` to use other marker names.
 
-**Masks.** Foreground by background subtraction (:class:`mocap_gym.datasets.background.
+**Masks.** Foreground by background subtraction (:class:`mocap_gym.datasets.synthetic.background.
 BackgroundModel`, the paper's per-pixel colour model) fitted on up to ``background_frames``
 frames of the camera's background video. Frames are decoded on demand (sequential reads are
 fast; a jump seeks); the last ``cache_size`` frames are cached.
@@ -63,9 +63,9 @@ import numpy as np
 
 from mocap_gym._values import integer, real_array, real_number
 from mocap_gym.body.skeleton import MARKERS
-from mocap_gym.datasets.background import BackgroundModel
+from mocap_gym.datasets.formats.video import VideoReader
 from mocap_gym.datasets.sequence import Sequence, lru_get
-from mocap_gym.datasets.video import VideoReader
+from mocap_gym.datasets.synthetic.background import BackgroundModel
 
 __all__ = [
     "ACTIONS",
@@ -250,7 +250,7 @@ def read_mocap(
     """Mocap joints from a ``.c3d`` or ``.mat`` file (see the module docstring)."""
     p = Path(path)
     if p.suffix.lower() == ".c3d":
-        from mocap_gym.datasets.c3d import read_c3d
+        from mocap_gym.datasets.formats.c3d import read_c3d
 
         c = read_c3d(p)
         joints = virtual_joints(c.points, c.labels, joint_rules, source=str(p))

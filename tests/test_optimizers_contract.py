@@ -1,4 +1,4 @@
-"""Protocol options of the zoo: boundary, initial distribution, mean(), the hierarchy's rules."""
+"""Options of the zoo's ask/tell contract: boundary, initial distribution, mean(), the hierarchy's rules."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import optimizers
-from optimizers.base import reflect
+from optimizers.space import reflect
 
 BUILTIN = ["apf", "psapf", "cmaes", "de", "de-rand-1-bin", "pso", "random"]
 LOWER = np.array([-1.0, 0.0, 2.0, -3.0])
@@ -276,37 +276,3 @@ def test_a_failure_inside_nevergrad_is_a_named_error():
         opt.ask()
     with pytest.raises(ValueError, match="ng:ParametrizedCMA failed inside nevergrad"):
         optimizers.make("ng:ParametrizedCMA", dim=3, budget=20, popsize="many")
-
-
-def test_base_still_exports_the_names_that_moved_to_their_homes():
-    import optimizers.base as base
-    from optimizers import checks, generational, initial, optimizer, space
-
-    homes = {
-        "Optimizer": optimizer,
-        "Result": optimizer,
-        "BudgetExhaustedError": optimizer,
-        "minimize": optimizer,
-        "GenerationalOptimizer": generational,
-        "initial_shape": initial,
-        "nominal_spread": initial,
-        "population_spread": initial,
-        "BOUNDARIES": space,
-        "reflect": space,
-        "as_generator": checks,
-        "RngLike": checks,
-    }
-    assert set(homes) == set(base.__all__)
-    for name, home in homes.items():
-        assert getattr(base, name) is getattr(home, name), name
-    assert optimizers.GenerationalOptimizer is generational.GenerationalOptimizer
-
-
-@pytest.mark.parametrize("name", ["de", "de-rand-1-bin", "pso", "random"])
-def test_init_and_spread0_are_declared_and_checked_once_for_every_user(name):
-    assert {"init", "spread0"} <= set(optimizers.options_of(name))
-    with pytest.raises(ValueError, match="init='gaussian' needs spread0="):
-        optimizers.make(name, dim=3, budget=40, rng=0, init="gaussian")
-    opt = optimizers.make(name, dim=3, budget=40, rng=0, spread0=[0.1, 0.2, 0.3])
-    assert opt.init == ("uniform" if name == "random" else "gaussian")
-    np.testing.assert_array_equal(opt.spread0, [0.1, 0.2, 0.3])
