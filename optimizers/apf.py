@@ -36,12 +36,11 @@ the survival rate Î± = 0.5), ``min_spread=1e-3``, ``spread0=0.5`` (as CMA-ES's Ï
 Invalid (NaN/inf) losses get weight 0. If a layer has no valid loss its weights are uniform.
 Particles leaving the box are treated by the ``boundary`` option (default: clipped onto it).
 
-Behaviour in high dimension (measured, not tuned away): a survival rate of 0.5 is one budget of
-weight degeneracy shared by all dimensions, so in D = 39 each dimension's variance shrinks by
-only a few per cent per layer while the diffusion adds ``noise_scale`` of it back. On a smooth
-39-D bowl with 500 evaluations the mean particle standard deviation goes from 0.47 to 0.35
-half-widths over the 10 layers (0.47 to 0.22 in 6-D): the APF anneals slowly in high dimension,
-which is what partitioning (PSAPF) and the paper's evolutionary alternatives address.
+Behaviour in high dimension (not tuned away): a survival rate of 0.5 is one budget of weight
+degeneracy shared by all dimensions, so in D = 39 each dimension's variance shrinks by only a
+few per cent per layer while the diffusion adds ``noise_scale`` of it back: the APF anneals
+slowly in high dimension (measured in ``docs/optimizers.md``), which is what partitioning
+(PSAPF) and the paper's evolutionary alternatives address.
 """
 
 from __future__ import annotations

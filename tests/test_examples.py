@@ -119,7 +119,9 @@ def test_sequence_floors(capsys):
         assert r["searched"] == 2 and r["hold_mm"] > r["optimum_mm"] >= 0.0
         assert r["optimum_over_hold"] == pytest.approx(r["optimum_mm"] / r["hold_mm"])
     out = capsys.readouterr().out
-    assert "| S2_gesturing | 13.6 |" in out and "optimum / hold" in out
+    assert "optimum / hold" in out
+    for r in rows:  # the table prints what main() returns, to 0.1 mm
+        assert f"| {r['sequence']} | {r['hold_mm']:.1f} | {r['optimum_mm']:.1f} |" in out
     with pytest.raises(SystemExit, match="none of them"):
         load("sequence_floors").main(["--sequences", "S9_flying"])
 

@@ -2,10 +2,10 @@
 
 Projection of a batch of N candidates' P points into all V cameras uses parameters stacked once
 at construction. The default ``method="numba"`` runs one fused compiled pass (``_kernels.py``;
-about 10 µs for 16 points in 4 cameras, 5x faster than numpy for 64 x 1229 points); the
-``"numpy"`` reference is one matrix product (all rotations stacked into a (3V, 3) matrix)
-followed by Bouguet's distortion evaluated elementwise on (N, V, P) arrays. See :mod:`mocap_gym.cameras.camera` for the model and the pixel
-convention (0-based, pixel centres at integer coordinates, as in OpenCV and Bouguet).
+its timings: ``docs/performance.md``); the ``"numpy"`` reference is one matrix product (all
+rotations stacked into a (3V, 3) matrix) followed by Bouguet's distortion evaluated elementwise
+on (N, V, P) arrays. See :mod:`mocap_gym.cameras.camera` for the model and the pixel convention
+(0-based, pixel centres at integer coordinates, as in OpenCV and Bouguet).
 
 FORMAT
 ------

@@ -50,10 +50,8 @@ OPTIMUM_EVALUATIONS = 3000
 #: CMA-ES population of the search.
 OPTIMUM_POPSIZE = 16
 #: First step of the search, rotations (rad) and translations (mm): small, so that the search
-#: finds the *nearest* poses the fitness prefers to the truth. (On builtin-small/S2_gesturing,
-#: ``lab``, 5 frames: first steps of 0.0125 / 0.025 / 0.05 rad ended 7.6 / 9.8 / 9.2 mm from
-#: the truth on average, all fitting the masks better than it: the fitness's optimum is a
-#: plateau around the truth, and this is its near edge.)
+#: finds the *nearest* poses the fitness prefers to the truth (the fitness's optimum is a
+#: plateau around the truth, and this is its near edge; the steps compared: ``docs/bench.md``).
 OPTIMUM_STEP_RAD = 0.0125
 OPTIMUM_STEP_MM = 2.5
 

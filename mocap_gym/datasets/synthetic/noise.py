@@ -16,16 +16,14 @@ level         masks
               are balanced, as a real lab's are: missed pixels where the subject matches the
               scene, and extra ones from shadow remnants at the feet and blurred boundaries
 ``bgsub-v1``  the first suites' background subtraction (``tau_cd`` = 5): few false pixels but
-              many holes (recall 0.83 on builtin-small), the masks of ``builtin-v1``
+              many holes, the masks of ``builtin-v1``
 ``harsh``     a poor capture: 1.4 times the sensor noise and twice the flicker, ``tau_cd`` = 4
               and a 5-pixel opening; the masks lose thin limbs and large parts of the body
 ============  ====================================================================================
 
-Measured on ``builtin-small`` (version 3, 320x240; mean over frames, all cameras pooled;
-``docs/format.md`` has the worst frames and version 2 at 192x144): IoU / precision / recall
-0.918 / 0.953 / 0.962 (``lab``), 0.865 / 0.979 / 0.882 (``bgsub-v1``), 0.701 / 0.988 / 0.707
-(``harsh``). Per sequence: ``python -m mocap_gym.data
-info SUITE`` (:func:`sequence_mask_quality`).
+Each level's IoU, precision and recall on the built-in suites: ``docs/format.md`` (Suites,
+versions and mask noise). Per sequence: ``python -m mocap_gym.data info SUITE``
+(:func:`sequence_mask_quality`).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """A decimated copy of the recorded subject's mesh, for small images (``docs/format.md``).
 
-At 320x240 (192x144 in version 2) the subject covers a few thousand pixels, far fewer than the
-skinned mesh's 26,756 triangles, and the GL rasteriser's time grows with the triangle count. :func:`decimate_subject`
-keeps a subset of the mesh's own vertices and a coarser triangulation of them: each kept vertex
+At the small suites' resolution the subject covers a few thousand pixels, far fewer than the
+skinned mesh's 26,756 triangles, and the GL rasteriser's time grows with the triangle count.
+:func:`decimate_subject` keeps a subset of the mesh's own vertices and a coarser triangulation of them: each kept vertex
 is skinned, coloured and shadowed exactly as in the full mesh (the same rows of
 :meth:`~mocap_gym.body.mesh.BodyModel.skin`), only the surface between them is coarser.
 
