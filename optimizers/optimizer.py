@@ -34,9 +34,10 @@ Conventions, fixed here once for every optimizer of the zoo:
   budget has left (asked-but-untold rows count as spent), so the standard loop below spends the
   budget *exactly*; a last generation may be cut short: its rows still count for the best-so-far.
 * **Invalid losses.** A loss must be a real number (``None``, complex numbers, strings and other
-  objects are a ValueError in :meth:`Optimizer.tell`). NaN, +inf and -inf are all *invalid*: they are stored as ``+inf`` (worst
-  possible), never become the best, and get zero weight / the worst rank in every algorithm. An
-  algorithm never sees a non-finite value other than ``+inf``.
+  objects are a ValueError in :meth:`Optimizer.tell`). NaN, +inf and -inf are all *invalid*:
+  they are stored as ``+inf`` (worst possible), never become the best, and get zero weight /
+  the worst rank in every algorithm. An algorithm never sees a non-finite value other than
+  ``+inf``.
 * **Randomness** comes only from the explicit :class:`numpy.random.Generator` given as ``rng``
   (an ``int`` seed or ``None`` are turned into one by :func:`numpy.random.default_rng`); the
   global NumPy state is never read nor written. Same seed, same calls → same result.
@@ -51,9 +52,9 @@ The loop (also available as :func:`minimize`)::
     opt.result.xbest, opt.result.fbest, opt.recommend()
 
 Subclasses implement the template hooks ``_ask`` / ``_tell`` (and optionally ``_default_n``,
-``_ask_limit``, ``_check_losses``, ``_stop``, ``recommend``); :class:`~optimizers.generational.GenerationalOptimizer`
-implements them once for population-based algorithms, which then only provide
-``_sample_generation`` and ``_update``.
+``_ask_limit``, ``_check_losses``, ``_stop``, ``recommend``);
+:class:`~optimizers.generational.GenerationalOptimizer` implements them once for
+population-based algorithms, which then only provide ``_sample_generation`` and ``_update``.
 """
 
 from __future__ import annotations

@@ -37,9 +37,10 @@ sequence that is not there, an unknown layout, bad seeds or frames.
 :meth:`Grid.validate`: :mod:`mocap_gym.bench.grid_checks`.
 
 
-**Custom sequences.** :func:`mocap_gym.datasets.resolver.register_sequence` adds a name → factory for this process;
-factories that are module-level functions travel to worker processes by their
-``module:qualname`` (a lambda or a local function works with the serial executor only).
+**Custom sequences.** :func:`mocap_gym.datasets.resolver.register_sequence` adds a name →
+factory for this process; factories that are module-level functions travel to worker processes
+by their ``module:qualname`` (a lambda or a local function works with the serial executor
+only).
 """
 
 from __future__ import annotations

@@ -2,9 +2,10 @@
 
 At the small suites' resolution the subject covers a few thousand pixels, far fewer than the
 skinned mesh's 26,756 triangles, and the GL rasteriser's time grows with the triangle count.
-:func:`decimate_subject` keeps a subset of the mesh's own vertices and a coarser triangulation of them: each kept vertex
-is skinned, coloured and shadowed exactly as in the full mesh (the same rows of
-:meth:`~mocap_gym.body.mesh.BodyModel.skin`), only the surface between them is coarser.
+:func:`decimate_subject` keeps a subset of the mesh's own vertices and a coarser triangulation
+of them: each kept vertex is skinned, coloured and shadowed exactly as in the full mesh (the
+same rows of :meth:`~mocap_gym.body.mesh.BodyModel.skin`), only the surface between them is
+coarser.
 
 The triangulation is the quadric decimation of ``fast_simplification`` applied to the subject's
 rest mesh; each vertex it places is snapped to the nearest vertex of the full mesh, and the
