@@ -1,4 +1,4 @@
-"""Regression: default options give the numbers the zoo gave before the protocol options existed.
+"""Regression: default options give the numbers the zoo gave before its contract options existed.
 
 The numbers were recorded on the code before ``init`` / ``boundary`` / ``warm_start`` / knobs were
 added (6-D sphere, budget 120, seed 3). Any change in the order or number of random draws, or in
