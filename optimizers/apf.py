@@ -53,12 +53,11 @@ the survival rate α = 0.5), ``min_spread=1e-3``, ``spread0=0.5`` (as CMA-ES's �
 Invalid (NaN/inf) losses get weight 0. If a layer has no valid loss its weights are uniform.
 Particles leaving the box are treated by the ``boundary`` option (default: clipped onto it).
 
-Behaviour in high dimension (measured, not tuned away): a survival rate of 0.5 is one budget of
-weight degeneracy shared by all dimensions, so in D = 39 each dimension's variance shrinks by
-only a few per cent per layer while the diffusion adds ``noise_scale`` of it back. On a smooth
-39-D bowl with 500 evaluations the mean particle standard deviation goes from 0.47 to 0.35
-half-widths over the 10 layers (0.47 to 0.22 in 6-D): the APF anneals slowly in high dimension,
-which is what partitioning (PSAPF) and the paper's evolutionary alternatives address.
+Behaviour in high dimension (not tuned away): a survival rate of 0.5 is one budget of weight
+degeneracy shared by all dimensions, so in D = 39 each dimension's variance shrinks by only a
+few per cent per layer while the diffusion adds ``noise_scale`` of it back: the APF anneals
+slowly in high dimension (measured in ``docs/optimizers.md``), which is what partitioning
+(PSAPF) and the paper's evolutionary alternatives address.
 """
 
 from __future__ import annotations
@@ -300,7 +299,7 @@ class APF(GenerationalOptimizer):
         moment_origin, moment_unit, moment_dim: the zero (box coordinates, float or ``(D,)``;
             default 0), the code's units per box unit (float or ``(D,)``, > 0; default 1) and
             ``D_m`` (default ``D``) of ``diffusion="capped_moments"``; only with it.
-        boundary, warm_start: see :class:`~optimizers.base.Optimizer`.
+        boundary, warm_start: see :class:`~optimizers.optimizer.Optimizer`.
 
     Attributes:
         survival_rate: settable at any time; used for the next layer's ``β``.

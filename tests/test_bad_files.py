@@ -18,7 +18,7 @@ from mocap_gym.body.mesh import load_body
 from mocap_gym.cameras import Camera, CameraRig, default_rig, load_humaneva_cal, save_humaneva_cal
 from mocap_gym.cameras.rig import CAMERA_FIELDS
 from mocap_gym.datasets.cli import load_poses
-from mocap_gym.datasets.humaneva import read_mocap, read_ofs
+from mocap_gym.datasets.formats.humaneva import read_mocap, read_ofs
 from mocap_gym.datasets.motion.asf_amc import parse_amc, parse_asf
 from mocap_gym.datasets.motion.bvh import parse_bvh, write_bvh
 
@@ -429,7 +429,7 @@ def test_humaneva_mat_refuses_bad_values(tmp_path, key, bad):
     ],
 )
 def test_sequence_writer_refuses_what_the_reader_would(tmp_path, kwargs, message):
-    from mocap_gym.datasets.format import SequenceWriter
+    from mocap_gym.datasets.formats.disk import SequenceWriter
 
     with pytest.raises(ValueError, match=message):
         SequenceWriter(tmp_path / "w", default_rig(40, 30), **kwargs)
@@ -455,7 +455,7 @@ def test_asf_amc_files_that_are_not_text(tmp_path):
 # ----------------------------------------------------------------------------- C3D, TRC
 @pytest.fixture(scope="module")
 def c3d_bytes(tmp_path_factory) -> bytes:
-    from mocap_gym.datasets.c3d import write_c3d
+    from mocap_gym.datasets.formats.c3d import write_c3d
 
     rng = np.random.default_rng(1)
     p = tmp_path_factory.mktemp("c3d") / "a.c3d"
@@ -466,7 +466,7 @@ def c3d_bytes(tmp_path_factory) -> bytes:
 @SETTINGS
 @given(cut=st.integers(1, 200))
 def test_c3d_truncated_anywhere_is_named(tmp_path, c3d_bytes, cut):
-    from mocap_gym.datasets.c3d import read_c3d
+    from mocap_gym.datasets.formats.c3d import read_c3d
 
     p = tmp_path / "cut.c3d"
     p.write_bytes(c3d_bytes[: len(c3d_bytes) - 512 - cut])  # into the point data
@@ -480,7 +480,7 @@ def test_c3d_truncated_anywhere_is_named(tmp_path, c3d_bytes, cut):
 @given(edits=st.lists(st.tuples(st.integers(0, 1023), st.integers(0, 255)), min_size=1, max_size=4))
 def test_c3d_damaged_header_or_parameters_read_or_raise_value_error(tmp_path, c3d_bytes, edits):
     """Damaged bytes in the header or parameter section: a result or a ValueError, nothing else."""
-    from mocap_gym.datasets.c3d import read_c3d
+    from mocap_gym.datasets.formats.c3d import read_c3d
 
     b = bytearray(c3d_bytes)
     for i, v in edits:
@@ -523,3 +523,45 @@ def test_trc_reader_names_bad_lines(tmp_path, edit, message):
     p.write_text("\n".join(lines) + "\n")
     with pytest.raises(ValueError, match=message):
         read_trc(p)
+
+
+# ----------------------------------------------------------------------------- truncated files
+@SETTINGS
+@given(data=st.data())
+def test_bvh_cut_anywhere_is_refused(bvh_text, data):
+    """Every proper prefix of a whole BVH is refused, a cut inside the last number included
+    (it keeps the count of values but not their digits)."""
+    last = bvh_text.rstrip("\n").rfind("\n") + 1  # start of the last frame line
+    cut = data.draw(
+        st.one_of(st.integers(1, len(bvh_text) - 1), st.integers(last, len(bvh_text) - 1))
+    )
+    with pytest.raises(ValueError, match=r"^a\.bvh:\d+: "):
+        parse_bvh(bvh_text[:cut], "a.bvh")
+
+
+@SETTINGS
+@given(rows=st.integers(0, 3), cut=st.floats(0, 1, exclude_max=True))
+def test_npy_pose_files_cut_or_empty_are_refused(tmp_path, rows, cut):
+    """An empty, cut or zero-pose .npy gives a ValueError naming the file (`data show` then
+    says so in one line: tests/test_data_cli.py)."""
+
+    p = tmp_path / "poses.npy"
+    np.save(p, np.zeros((rows, 51)))
+    whole = p.read_bytes()
+    if rows:
+        p.write_bytes(whole[: int(cut * len(whole))])
+    with pytest.raises(ValueError, match=r"poses\.npy: "):
+        load_poses(p)
+
+
+@SETTINGS
+@given(cut=st.integers(1, len(_AMC) - 1))
+def test_amc_cut_anywhere_is_refused(cut):
+    """A prefix of an AMC cut inside a line is refused: the cut line lacks values or its line
+    break (a cut inside the last number keeps the count of values). (A cut at a line break
+    between frames leaves a whole AMC of fewer frames: the format gives no frame count.)"""
+    asf = parse_asf(_ASF, "t.asf")
+    if _AMC[cut - 1] == "\n" and _AMC[cut:].startswith("2\n"):
+        return
+    with pytest.raises(ValueError, match=r"^t\.amc"):
+        parse_amc(_AMC[:cut], asf, "t.amc")

@@ -26,6 +26,7 @@ def measure_cells(grid, sample_frames: int = 3, sequence_ref: str | None = None)
     """Median seconds per frame of every (protocol, algorithm, options, layout, budget) cell of
     ``grid``, each tracked under its protocol (radii, fitness, rules)."""
     from mocap_gym.datasets.resolver import load_source
+    from mocap_gym.problem import SequenceProblem
     from mocap_gym.problem.solver import sequence_problem
     from mocap_gym.tracking.tracker import track
 
@@ -38,21 +39,21 @@ def measure_cells(grid, sample_frames: int = 3, sequence_ref: str | None = None)
     if n < 1:
         raise ValueError("sample_frames must be >= 1")
     cells: dict[tuple, dict] = {}
-    trackings: dict[tuple, object] = {}
+    problems: dict[tuple, SequenceProblem] = {}
     for r in runs:
         key = (r.protocol, r.algorithm, r.options, r.layout, r.budget)
         if key in cells:
             continue
         proto = r.protocol_object()
         where = (r.layout, r.protocol)
-        if where not in trackings:
-            trackings[where] = sequence_problem(
+        if where not in problems:
+            problems[where] = sequence_problem(
                 seq, proto, layout=r.layout, backend=r.backend, resolution=r.resolution,
                 model_subject=r.model_subject,
             )  # fmt: skip
-            track(trackings[where], "random", protocol=proto, budget=10, frames=range(1))  # warm-up
+            track(problems[where], "random", protocol=proto, budget=10, frames=range(1))  # warm-up
         res = track(
-            trackings[where], r.optimizer, json.loads(r.options), protocol=proto,
+            problems[where], r.optimizer, json.loads(r.options), protocol=proto,
             budget=r.budget, hierarchy="paper" if r.hierarchical else None, seed=0,
             frames=range(n),
         )  # fmt: skip

@@ -37,9 +37,10 @@ sequence that is not there, an unknown layout, bad seeds or frames.
 :meth:`Grid.validate`: :mod:`mocap_gym.bench.grid_checks`.
 
 
-**Custom sequences.** :func:`register_sequence` adds a name → factory for this process;
-factories that are module-level functions travel to worker processes by their
-``module:qualname`` (a lambda or a local function works with the serial executor only).
+**Custom sequences.** :func:`mocap_gym.datasets.resolver.register_sequence` adds a name →
+factory for this process; factories that are module-level functions travel to worker processes
+by their ``module:qualname`` (a lambda or a local function works with the serial executor
+only).
 """
 
 from __future__ import annotations
@@ -64,17 +65,7 @@ from mocap_gym.bench.run_spec import (
 )
 from mocap_gym.bench.run_spec import canonical_json as _canonical_json
 from mocap_gym.bench.run_spec import run_identity as _identity
-
-# Sequences are resolved by mocap_gym.datasets.resolver (one resolver for the package); the
-# names stay importable from here. ``load_sequence`` is the old name of ``load_source``.
 from mocap_gym.datasets.resolver import expand_sequence as _expand_sequence
-from mocap_gym.datasets.resolver import (
-    load_source,
-    register_sequence,
-    registered_sequences,
-    unregister_sequence,
-)
-from mocap_gym.datasets.resolver import load_source as load_sequence
 from mocap_gym.datasets.resolver import suite_index as _suite_index
 from mocap_gym.problem.protocol import DEFAULT_PROTOCOL
 
@@ -86,13 +77,8 @@ __all__ = [
     "GridError",
     "RunSpec",
     "derive_seed",
-    "load_sequence",
-    "load_source",
     "preset_names",
     "preset_path",
-    "register_sequence",
-    "registered_sequences",
-    "unregister_sequence",
 ]
 
 _GRID_KEYS = {
@@ -162,6 +148,11 @@ class Grid:
     def __post_init__(self) -> None:
         from mocap_gym.problem import Protocol, resolve_protocol
 
+        type_problems = grid_checks.check_field_types(
+            {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        )
+        if type_problems:
+            raise GridError(type_problems)
         if isinstance(self.protocols, str | Mapping | Protocol):
             self.protocols = [self.protocols]
         resolved, bad = [], []
@@ -200,8 +191,6 @@ class Grid:
             self.resolution = tuple(self.resolution)  # type: ignore[assignment]
         if isinstance(self.frames, list):
             self.frames = tuple(self.frames)  # type: ignore[assignment]
-        if not isinstance(self.paired_seeds, bool):
-            problems.append(f"paired_seeds must be true or false, got {self.paired_seeds!r}")
         if problems:
             raise GridError(problems)
 

@@ -40,6 +40,8 @@ __all__ = [
     "load_results",
     "read_grid_json",
     "scan_results",
+    "statuses",
+    "write_grid_json",
     "write_run",
 ]
 
@@ -78,13 +80,34 @@ def read_grid_json(out: str | os.PathLike[str]) -> dict[str, Any] | None:
             f"is {out} a results folder?"
         )
     if meta.get("format") == FORMAT_NAME and meta.get("version") == FORMAT_VERSION:
-        for key in ("context", "grid"):
-            if not isinstance(meta.get(key), dict):
-                raise ValueError(
-                    f"{path} is malformed: {key!r} must be a JSON object, got "
-                    f"{type(meta.get(key)).__name__}"
-                )
+        _check_grid_json(path, meta)
     return meta
+
+
+def _check_grid_json(path: Path, meta: dict[str, Any]) -> None:
+    """Refuse a grid.json of this format whose fields are not what :func:`write_grid_json`
+    writes: ``grid`` must load as a :class:`Grid` and ``context`` must be that grid's."""
+    for key in ("context", "grid"):
+        if not isinstance(meta.get(key), dict):
+            raise ValueError(
+                f"{path} is malformed: {key!r} must be a JSON object, got "
+                f"{type(meta.get(key)).__name__}"
+            )
+    for key, kind in (("mocap_gym", str), ("updated", str), ("code", dict)):
+        if key in meta and not isinstance(meta[key], kind):
+            raise ValueError(
+                f"{path} is malformed: {key!r} must be a JSON {kind.__name__}, got {meta[key]!r}"
+            )
+    try:
+        grid = Grid.from_dict(meta["grid"], source=f"{path}: 'grid'")
+    except ValueError as e:
+        raise ValueError(f"{path} is malformed: {e}") from None
+    if json.dumps(meta["context"], sort_keys=True) != json.dumps(grid.context(), sort_keys=True):
+        # (as JSON text: False == 0 in Python, not in the file)
+        raise ValueError(
+            f"{path} is malformed: 'context' {meta['context']!r} is not its grid's "
+            f"{grid.context()!r}"
+        )
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
@@ -163,7 +186,7 @@ def code_version() -> dict[str, Any]:
     return out
 
 
-def _write_grid_json(out: Path, grid: Grid, code: dict[str, Any]) -> None:
+def write_grid_json(out: Path, grid: Grid, code: dict[str, Any]) -> None:
     import mocap_gym
 
     meta = {
@@ -368,10 +391,10 @@ def _one_copy_per_run(df: pd.DataFrame, files: list[Path]) -> tuple[pd.DataFrame
 def finished_runs(out: str | os.PathLike[str]) -> dict[str, str]:
     """run_id → status ("ok" / "failed") of every usable run stored in ``out`` (the run id
     inside each file; see :func:`scan_results` for the files left out)."""
-    return _statuses(scan_results(out).table)
+    return statuses(scan_results(out).table)
 
 
-def _statuses(table: pd.DataFrame) -> dict[str, str]:
+def statuses(table: pd.DataFrame) -> dict[str, str]:
     if table.empty:
         return {}
     failed = table.groupby("run_id", sort=False)["status"].agg(lambda s: (s == "failed").any())

@@ -6,7 +6,7 @@ its RNG seed is ``SeedSequence(grid_seed, spawn_key=<8 words of the same hash>)`
 63-bit int, so every run's result is the same whatever the executor, the worker count or the
 order of execution. The ``seed`` column of the results is the seed *index* (0..n−1), shared by
 every algorithm and layout of a problem, which is what the paired statistics need (the
-problem of :mod:`mocap_gym.bench.stats` is (layout, budget, sequence, seed)); the derived RNG
+problem of :mod:`mocap_gym.bench.aggregate` is (layout, budget, sequence, seed)); the derived RNG
 seed is stored as ``rng_seed``.
 """
 
@@ -32,7 +32,7 @@ __all__ = [
 ]
 
 #: Version of the run identity and results layout. A results folder written with another
-#: version is refused (see :func:`mocap_gym.bench.runner.check_results_dir`).
+#: version is refused (see :func:`mocap_gym.bench.results_folder.check_results_dir`).
 FORMAT_VERSION = 2  # 2: the protocol is part of every run's identity
 
 HIER_PREFIX = "h-"  # an algorithm named "h-<optimizer>" is the hierarchical variant
@@ -80,14 +80,15 @@ class Algorithm:
             return cls(entry, {})
         if isinstance(entry, Mapping):
             extra = sorted(set(entry) - {"name", "options"})
-            if "name" not in entry or extra:
+            if "name" not in entry or extra or not isinstance(entry["name"], str):
                 raise ValueError(
-                    f"an algorithm is a name or a table {{name, options}}, got {dict(entry)!r}"
+                    "an algorithm is a name or a table {name (a string), options}, got "
+                    f"{dict(entry)!r}"
                 )
             options = entry.get("options") or {}
             if not isinstance(options, Mapping):
                 raise ValueError(f"options of {entry['name']!r} must be a table, got {options!r}")
-            return cls(str(entry["name"]), dict(options))
+            return cls(entry["name"], dict(options))
         raise ValueError(f"an algorithm is a name or a table {{name, options}}, got {entry!r}")
 
     def to_dict(self) -> dict[str, Any]:
