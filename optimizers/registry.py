@@ -19,6 +19,7 @@ name works both ways (:mod:`optimizers.hierarchical`).
 from __future__ import annotations
 
 import difflib
+import functools
 import inspect
 from collections.abc import Callable, Sequence
 from importlib.metadata import entry_points
@@ -97,6 +98,15 @@ def options_of(name: str) -> list[str] | None:
     its bases' (``boundary``, ``warm_start``, ...) as long as each passes ``**kwargs`` on.
     """
     factory, extra = _resolve(name)
+    accepted = _accepted_options(factory, tuple(extra))
+    return None if accepted is None else list(accepted)
+
+
+@functools.lru_cache(maxsize=256)
+def _accepted_options(
+    factory: Callable[..., Any], extra: tuple[str, ...]
+) -> tuple[str, ...] | None:
+    """:func:`options_of` for a factory (its signatures read once: every build asks)."""
     accepted = list(extra)
     is_opt = inspect.isclass(factory) and issubclass(factory, Optimizer)
     targets = [k.__init__ for k in factory.__mro__ if "__init__" in vars(k)] if is_opt else []
@@ -116,7 +126,7 @@ def options_of(name: str) -> list[str] | None:
                 accepted.append(p.name)
         if not more:
             break
-    return sorted(set(accepted))
+    return tuple(sorted(set(accepted)))
 
 
 def _resolve(name: str) -> tuple[Callable[..., Any], tuple[str, ...]]:

@@ -2,13 +2,14 @@
 
 The sequence is built here (a 3-frame, 64x48, 4-camera :class:`ArraySequence` whose masks the
 fast renderer draws from a walking-ish root motion), registered under the name ``tiny`` through
-:func:`mocap_gym.datasets.resolver.register_sequence`; worker processes find the factory by
-``test_bench_runner:tiny_sequence`` (spawned children inherit ``sys.path``).
+:func:`mocap_gym.datasets.resolver.register_sequence`. The factories live in
+``tests/mocap_gym_runner_sequences.py``, a module with a name of its own on the tests'
+``pythonpath``, so that worker processes find them by ``module:function`` (spawned children
+inherit ``sys.path``) whatever else is installed as ``tests``.
 """
 
 from __future__ import annotations
 
-import functools
 import json
 import os
 import signal
@@ -20,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from mocap_gym_runner_sequences import tiny_sequence
 
 from mocap_gym.bench import results_folder as rf
 from mocap_gym.bench import runner as rn
@@ -28,29 +30,6 @@ from mocap_gym.bench.__main__ import main as bench_main
 from mocap_gym.bench.executors import ProcessExecutor
 from mocap_gym.bench.grid import Grid
 from mocap_gym.datasets.resolver import register_sequence, unregister_sequence
-
-
-@functools.lru_cache(maxsize=1)
-def tiny_sequence():
-    from mocap_gym.body.mesh import load_body
-    from mocap_gym.cameras.default import default_rig
-    from mocap_gym.datasets.sequence import ArraySequence
-    from mocap_gym.rendering import make_renderer
-
-    rig = default_rig(64, 48)
-    body = load_body("model")
-    t = 3
-    poses = np.repeat(body.rest_pose()[None], t, axis=0)
-    poses[:, 0] += 20.0 * np.arange(t)  # mm along x
-    poses[:, 3 + 3 * 12] = np.linspace(0.0, 0.3, t)  # a hip swing (rad)
-    masks = make_renderer("fast", rig, body).render(poses)
-    return ArraySequence(
-        "tiny", rig, masks, body.markers(poses), fps=60.0, poses=poses, subject="model"
-    )
-
-
-def broken_sequence():
-    raise RuntimeError("this sequence cannot be loaded")
 
 
 @pytest.fixture(autouse=True)
@@ -207,7 +186,9 @@ def test_a_failing_run_is_recorded_and_the_grid_goes_on(
 
 
 def test_a_failing_run_in_a_worker_process(pool: ProcessExecutor, tmp_path: Path) -> None:
-    grid = tiny_grid(sequences=["tiny", "test_bench_runner:broken_sequence"], algorithms=["apf"])
+    grid = tiny_grid(
+        sequences=["tiny", "mocap_gym_runner_sequences:broken_sequence"], algorithms=["apf"]
+    )
     summary = rn.run_grid(grid, tmp_path, executor=pool, progress=False)
     assert (summary.completed, summary.failed) == (2, 2)
     df = rf.load_results(tmp_path)
@@ -254,7 +235,7 @@ def _config(tmp_path: Path, grid: Grid) -> Path:
 def test_cli_run_report_list(
     reference: pd.DataFrame, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    grid = tiny_grid(sequences=["test_bench_runner:tiny_sequence"])
+    grid = tiny_grid(sequences=["mocap_gym_runner_sequences:tiny_sequence"])
     config, out = _config(tmp_path, grid), tmp_path / "res"
     argv = [
         "run",
@@ -301,7 +282,7 @@ def test_every_subcommand_has_help(sub: str, capsys: pytest.CaptureFixture[str])
 
 def test_kill_9_of_the_driver_then_resume(reference: pd.DataFrame, tmp_path: Path) -> None:
     """A real SIGKILL of `python -m mocap_gym.bench run` mid-grid, then `run --resume`."""
-    grid = tiny_grid(sequences=["test_bench_runner:tiny_sequence"], seeds=4, budgets=[200])
+    grid = tiny_grid(sequences=["mocap_gym_runner_sequences:tiny_sequence"], seeds=4, budgets=[200])
     config, out = _config(tmp_path, grid), tmp_path / "res"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), *sys.path])}
     cmd = [
@@ -340,13 +321,11 @@ def test_kill_9_of_the_driver_then_resume(reference: pd.DataFrame, tmp_path: Pat
     pd.testing.assert_frame_equal(comparable(df), comparable(rf.load_results(tmp_path / "ref")))
 
 
-def dying_sequence():
-    os.kill(os.getpid(), signal.SIGKILL)  # a worker killed (OOM killer, segfault)
-
-
 @pytest.mark.slow
 def test_a_worker_killed_is_recorded_and_the_pool_restarts(tmp_path: Path) -> None:
-    grid = tiny_grid(sequences=["tiny", "test_bench_runner:dying_sequence"], algorithms=["apf"])
+    grid = tiny_grid(
+        sequences=["tiny", "mocap_gym_runner_sequences:dying_sequence"], algorithms=["apf"]
+    )
     summary = rn.run_grid(grid, tmp_path, executor="process", workers=2, progress=False)
     assert (summary.completed, summary.failed) == (2, 2)
     df = rf.load_results(tmp_path)
