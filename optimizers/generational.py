@@ -26,6 +26,8 @@ class GenerationalOptimizer(Optimizer):
         generation: number of generations completed (told and learnt from).
     """
 
+    _rows_bounded = True  # each generation is bounded once, when sampled
+
     def __init__(self, dim: int | None = None, **kwargs: Any) -> None:
         super().__init__(dim, **kwargs)
         self.generation = 0

@@ -132,6 +132,8 @@ class Optimizer(abc.ABC):
     name: ClassVar[str] = ""
     knobs: ClassVar[Mapping[str, Knob]] = {}
     supports_warm_start: ClassVar[bool] = False
+    #: ``_ask`` returns rows with ``boundary`` already applied (``ask`` need not apply it again)
+    _rows_bounded: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -312,7 +314,8 @@ class Optimizer(abc.ABC):
             raise RuntimeError(
                 f"{type(self).__name__}._ask returned {x.shape}, not {(n, self.dim)}"
             )
-        x = self._bound(x)
+        if not self._rows_bounded:
+            x = self._bound(x)
         tickets = np.arange(self._next_ticket, self._next_ticket + n, dtype=np.int64)
         self._next_ticket += n
         self._pending_rows = np.concatenate([self._pending_rows, x])
@@ -348,7 +351,7 @@ class Optimizer(abc.ABC):
         self._pending_tickets = self._pending_tickets[keep]
         self._evaluations += x.shape[0]
         self._iterations += 1
-        i = int(np.argmin(f))
+        i = int(f.argmin())
         if f[i] < self._fbest:
             self._fbest = float(f[i])
             self._xbest = x[i].copy()

@@ -71,8 +71,8 @@ def apply_boundary(
     x: np.ndarray, lower: np.ndarray, upper: np.ndarray, boundary: str
 ) -> np.ndarray:
     """``(n, D)`` rows with the ``boundary`` rule applied (``+ 0.0`` turns -0.0 into 0.0)."""
-    if boundary == "clip":
-        return np.clip(x, lower, upper) + 0.0
+    if boundary == "clip":  # np.clip's values, without its wrapper's checks
+        return np.minimum(np.maximum(x, lower), upper) + 0.0
     if boundary == "reflect":
         return reflect(x, lower, upper) + 0.0
     return np.asarray(x, dtype=np.float64) + 0.0
