@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mocap_gym.bench.grid import FORMAT_VERSION, Grid
+from mocap_gym.bench.grid import Grid
 from mocap_gym.bench.results_folder import write_run
+from mocap_gym.bench.run_spec import FORMAT_VERSION
 from mocap_gym.bench.schema import REQUIRED_COLUMNS
 
 #: Default per-algorithm mean error (mm) of :func:`synthetic_results`: the paper's ordering

@@ -10,7 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mocap_gym.bench.grid import Grid, GridError, preset_names
+from mocap_gym.bench.grid import Grid
+from mocap_gym.bench.preset_files import preset_names
+from mocap_gym.bench.run_spec import GridError
 from mocap_gym.datasets.resolver import load_source, register_sequence, unregister_sequence
 
 

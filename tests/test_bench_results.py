@@ -16,7 +16,7 @@ from hypothesis import strategies as hs
 from mocap_gym.bench import results_folder as rf
 from mocap_gym.bench import schema
 from mocap_gym.bench.__main__ import main as bench_main
-from mocap_gym.bench.grid import FORMAT_VERSION
+from mocap_gym.bench.run_spec import FORMAT_VERSION
 
 from mocap_gym_bench_synthetic import results_folder as _folder
 from mocap_gym_bench_synthetic import synthetic_results

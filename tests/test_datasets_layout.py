@@ -9,8 +9,9 @@ def test_the_scene_renderer_lives_with_the_gl_code():
     from mocap_gym.datasets.synthetic import scene
     from mocap_gym.rendering import scene_gl
 
-    assert scene.SceneRenderer is scene_gl.SceneRenderer
-    assert scene.Background is scene_gl.Background
+    assert scene_gl.SceneRenderer.__module__ == "mocap_gym.rendering.scene_gl"
+    # one import path: the scene module does not re-export the renderer
+    assert not hasattr(scene, "SceneRenderer") and not hasattr(scene, "Background")
     # the rendering floor does not reach up into datasets
     code = (
         "import sys, mocap_gym.rendering.scene_gl; "

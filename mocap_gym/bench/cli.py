@@ -200,8 +200,8 @@ def _load_grid(args: argparse.Namespace):
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from mocap_gym.bench.grid import GridError
     from mocap_gym.bench.results_folder import check_results_dir, finished_runs
+    from mocap_gym.bench.run_spec import GridError
     from mocap_gym.bench.runner import run_grid
 
     _console_logging()
@@ -453,7 +453,9 @@ def register_list(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    from mocap_gym.bench.grid import Grid, GridError, preset_names
+    from mocap_gym.bench.grid import Grid
+    from mocap_gym.bench.preset_files import preset_names
+    from mocap_gym.bench.run_spec import GridError
     from mocap_gym.datasets.resolver import registered_sequences
 
     what = args.what

@@ -107,7 +107,8 @@ def register_cost(sub) -> None:
 
 
 def cmd_cost(args: argparse.Namespace) -> int:
-    from mocap_gym.bench.grid import Grid, GridError
+    from mocap_gym.bench.grid import Grid
+    from mocap_gym.bench.run_spec import GridError
     from mocap_gym.datasets.suites import get_sequence  # noqa: F401  (fail early if absent)
 
     try:

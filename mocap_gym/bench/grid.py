@@ -54,10 +54,8 @@ from pathlib import Path
 from typing import Any
 
 from mocap_gym.bench import grid_checks
-from mocap_gym.bench.preset_files import preset_names, preset_path
+from mocap_gym.bench.preset_files import preset_path
 from mocap_gym.bench.run_spec import (
-    FORMAT_VERSION,
-    HIER_PREFIX,
     Algorithm,
     GridError,
     RunSpec,
@@ -69,17 +67,7 @@ from mocap_gym.datasets.resolver import expand_sequence as _expand_sequence
 from mocap_gym.datasets.resolver import suite_index as _suite_index
 from mocap_gym.problem.protocol import DEFAULT_PROTOCOL
 
-__all__ = [
-    "FORMAT_VERSION",
-    "HIER_PREFIX",
-    "Algorithm",
-    "Grid",
-    "GridError",
-    "RunSpec",
-    "derive_seed",
-    "preset_names",
-    "preset_path",
-]
+__all__ = ["Grid"]
 
 _GRID_KEYS = {
     "protocols",

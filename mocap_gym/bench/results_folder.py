@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mocap_gym.bench.grid import FORMAT_VERSION, Grid
+from mocap_gym.bench.grid import Grid
+from mocap_gym.bench.run_spec import FORMAT_VERSION
 from mocap_gym.bench.schema import PROTOCOL, REQUIRED_COLUMNS, RUN_KEYS, results_problems
 
 log = logging.getLogger("mocap_gym.bench")

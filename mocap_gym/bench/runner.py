@@ -27,7 +27,7 @@ the table a single uninterrupted run would have. Re-running a finished grid does
 says so. Failed runs count as finished; ``retry_failed=True`` runs them again. ``resume=True``
 only asserts that ``DIR`` already holds a grid (it is how ``run --resume --out DIR`` continues
 the grid stored in ``DIR`` without naming it again). A folder written with another
-:data:`~mocap_gym.bench.grid.FORMAT_VERSION`, with another context, or that is not empty and
+:data:`~mocap_gym.bench.run_spec.FORMAT_VERSION`, with another context, or that is not empty and
 holds no ``grid.json`` is refused before any run starts. Adding algorithms, budgets, sequences
 or seeds to a grid and running it into the same folder runs only the new runs.
 
@@ -57,7 +57,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mocap_gym.bench.grid import Grid, GridError, RunSpec
+from mocap_gym.bench.grid import Grid
 from mocap_gym.bench.results_folder import (
     COLUMNS,
     GRID_JSON,
@@ -71,6 +71,7 @@ from mocap_gym.bench.results_folder import (
     write_grid_json,
     write_run,
 )
+from mocap_gym.bench.run_spec import GridError, RunSpec
 from mocap_gym.datasets.resolver import load_source
 
 __all__ = [

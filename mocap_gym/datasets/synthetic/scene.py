@@ -16,8 +16,9 @@ realistic holes where the subject passes in front of them.
 Colours: the subject wears a blue shirt, dark trousers and shoes, skin on the head, forearms
 and hands (:func:`subject_vertex_colors`).
 
-The GL renderer of a scene is :class:`mocap_gym.rendering.scene_gl.SceneRenderer` (re-exported
-here with :class:`Background` and :class:`SubjectRender`).
+The GL renderer of a scene is :class:`mocap_gym.rendering.scene_gl.SceneRenderer` (with
+:class:`~mocap_gym.rendering.scene_gl.Background` and
+:class:`~mocap_gym.rendering.scene_gl.SubjectRender`).
 
 Units: mm; world frame Z up (floor at ``z = 0``).
 """
@@ -32,12 +33,9 @@ import numpy as np
 
 __all__ = [
     "SUBJECT_COLORS",
-    "Background",
     "Box",
     "Cylinder",
     "Scene",
-    "SceneRenderer",
-    "SubjectRender",
     "make_scene",
     "subject_vertex_colors",
 ]
@@ -262,6 +260,3 @@ def make_scene(seed: int = 0) -> Scene:
         clutter=tuple(clutter),
     )
 
-
-# The GL renderer of scenes lives with the other GL code; its names stay importable from here.
-from mocap_gym.rendering.scene_gl import Background, SceneRenderer, SubjectRender  # noqa: E402
