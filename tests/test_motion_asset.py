@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -23,28 +24,32 @@ MOTIONS = Path(
     or Path(__file__).resolve().parents[2] / "shared" / "motions"
 )
 needs_motions = pytest.mark.skipif(
-    not all((MOTIONS / f).is_file() for f in cmu_asset.CLIPS.values()),
+    not all((MOTIONS / f).is_file() for f in cmu_asset.CLIPS),
     reason=f"CMU clips not found in {MOTIONS}",
 )
 
 
-def test_the_asset_holds_every_subject_and_action():
+def test_the_asset_holds_every_subject_and_clip():
     meta = cmu_asset.asset_meta()
     assert meta["fps"] == 60.0 and meta["asset_version"] == cmu_asset.ASSET_VERSION
-    for action, clip in cmu_asset.CLIPS.items():
-        assert meta["clips"][action]["file"] == clip
+    # four clips: 143_25 gestures in version 4, 111_37 still in versions 2 and 3
+    assert sorted(meta["clips"]) == ["07_01.bvh", "111_37.bvh", "143_25.bvh", "80_10.bvh"]
+    for clip in cmu_asset.CLIPS:
+        assert len(meta["clips"][clip]["sha256"]) == 64
         lengths = set()
         for subject in cmu_asset.SUBJECTS:
-            poses = cmu_asset.load_cmu_motion(subject, action)
+            poses = cmu_asset.load_cmu_motion(subject, clip)
             assert poses.dtype == np.float64 and poses.shape[1] == 51
             assert np.isfinite(poses).all()
             lengths.add(len(poses))
         assert len(lengths) == 1  # one clip, resampled alike for every subject
     # the retargeting is per subject: different builds give different root heights
-    z = [cmu_asset.load_cmu_motion(s, "walking")[:, 2].mean() for s in cmu_asset.SUBJECTS]
+    z = [cmu_asset.load_cmu_motion(s, "07_01.bvh")[:, 2].mean() for s in cmu_asset.SUBJECTS]
     assert len(set(np.round(z, 1))) == 3
     with pytest.raises(ValueError, match="subjects are"):
-        cmu_asset.load_cmu_motion("S4", "walking")
+        cmu_asset.load_cmu_motion("S4", "07_01.bvh")
+    with pytest.raises(ValueError, match=r"clips \['07_01.bvh'"):
+        cmu_asset.load_cmu_motion("S1", "walking")
 
 
 def test_the_asset_is_listed_as_package_data():
@@ -64,7 +69,23 @@ def test_a_missing_or_damaged_asset_says_how_to_rebuild_it(tmp_path, monkeypatch
     monkeypatch.setattr(cmu_asset, "asset_path", lambda: path)
     error = FileNotFoundError if damage == "missing" else ValueError
     with pytest.raises(error, match=r"python -m mocap_gym\.datasets\.motion\.cmu_asset"):
-        cmu_asset.load_cmu_motion("S1", "walking")
+        cmu_asset.load_cmu_motion("S1", "07_01.bvh")
+
+
+def test_an_asset_of_other_clips_says_how_to_rebuild_it(tmp_path, monkeypatch):
+    """An asset built from another set of clips (the three of version 3, keyed by action, as
+    it shipped before) is refused with the command that rebuilds it, whatever it holds."""
+    path = tmp_path / "cmu_motion.npz"
+    old = {"walking": "07_01.bvh", "gesturing": "111_37.bvh", "boxing": "80_10.bvh"}
+    arrays = {f"{s}_{a}": np.zeros((5, 51), np.float32) for s in cmu_asset.SUBJECTS for a in old}
+    meta = {"asset_version": 1, "clips": {a: {"file": f} for a, f in old.items()}}
+    arrays["meta"] = np.array(json.dumps(meta))
+    cmu_asset.save(arrays, path)
+    monkeypatch.setattr(cmu_asset, "asset_path", lambda: path)
+    with pytest.raises(ValueError, match="built from the clips boxing, gesturing, walking") as e:
+        cmu_asset.load_cmu_motion("S1", "07_01.bvh")
+    assert "python -m mocap_gym.datasets.motion.cmu_asset" in str(e.value)
+    assert "143_25.bvh" in str(e.value)
 
 
 def test_saving_is_deterministic(tmp_path):

@@ -58,19 +58,26 @@ def test_suite_and_sequence_names():
 
 def test_unversioned_names_mean_the_current_version():
     n = suites.parse_name("builtin-small/S1_walking")
-    assert n.family.name == "builtin-v3" and n.family.motion == "asset" and n.family.hinges
-    assert n.noise.name == "lab" and n.canonical == "builtin-v3-small/S1_walking"
+    assert n.family.name == "builtin-v4" and n.family.motion == "asset" and n.family.hinges
+    assert n.noise.name == "lab" and n.canonical == "builtin-v4-small/S1_walking"
     assert (n.variant.width, n.variant.height, n.variant.n_frames) == (320, 240, 60)
+    assert n.family.clips["gesturing"] == "143_25.bvh"
+    v3 = suites.parse_name("builtin-v3-small/S1_walking")  # version 3 stays as it was
+    assert v3.family.clips["gesturing"] == "111_37.bvh" and v3.family.hinges
+    assert {k: v for k, v in v3.family.clips.items() if k != "gesturing"} == {
+        k: v for k, v in n.family.clips.items() if k != "gesturing"
+    }
     v2 = suites.parse_name("builtin-v2-small/S1_walking")  # version 2 stays as it was
     assert not v2.family.hinges and (v2.variant.width, v2.variant.height) == (192, 144)
-    assert suites.parse_name("cmu-small/S1_walking").family.name == "cmu-v3"
+    assert suites.parse_name("cmu-small/S1_walking").family.name == "cmu-v4"
+    assert suites.parse_name("cmu-v3-small/S1_walking").family.clips == v3.family.clips
     assert suites.parse_name("procedural-full/S2_boxing").family.motion == "procedural"
     v1 = suites.parse_name("builtin-v1-small/S1_walking")
     assert (v1.family.motion, v1.noise.name, v1.variant.n_frames) == ("procedural", "bgsub-v1", 10)
     # version 1 keeps its seeds: CRC-32 of the unversioned name, as before version 2
     assert v1.seed == zlib.crc32(b"builtin/S1_walking")
     assert suites.parse_name("builtin-small@exact/S1_walking").canonical == (
-        "builtin-v3-small@exact/S1_walking"
+        "builtin-v4-small@exact/S1_walking"
     )
     # the default level is not spelled in the canonical name
     assert suites.parse_name("builtin-v1-small@bgsub-v1/S1_walking").canonical == (
@@ -84,7 +91,11 @@ def test_unversioned_names_mean_the_current_version():
         ("builtin-small/S1_walkin", "did you mean 'builtin-small/S1_walking'"),
         ("builtin-smal/S2_boxing", "did you mean 'builtin-small'"),
         ("builtin-tiny/S2_boxing", r"VARIANT in \['small', 'full'\]"),
-        ("builtin-v9-small/S2_boxing", "unknown suite 'builtin-v9-small'"),
+        (
+            "builtin-v9-small/S2_boxing",
+            "builtin has no version 9; its versions are v1, v2, v3, v4",
+        ),
+        ("cmu-v5-full/S2_boxing", r"cmu has no version 5; its versions are v1, v2, v3, v4 "),
         ("cmu-small/s3_gesturing", "did you mean 'cmu-small/S3_gesturing'"),
         (
             "builtin-small@noisy/S1_walking",
@@ -156,7 +167,7 @@ def test_real_motion_windows_have_maximal_motion_energy():
             poses, desc = sequence_motion(f"builtin-v2-small/{subject}_{action}")
             a, b = desc["frames"]
             assert b - a == 60 == len(poses)
-            clip = load_cmu_motion(subject, action)
+            clip = load_cmu_motion(subject, suites.V3_CMU_CLIPS[action])
             np.testing.assert_allclose(  # the window's poses, up to turning and centring
                 poses[:, 6:], clip[a:b, 6:], atol=1e-9
             )
@@ -176,9 +187,11 @@ def test_full_variant_takes_the_whole_clip():
     from mocap_gym.datasets.motion.cmu_asset import load_cmu_motion
 
     poses, desc = sequence_motion("builtin-full/S1_boxing")
-    assert len(poses) == len(load_cmu_motion("S1", "boxing")) == 387
+    assert len(poses) == len(load_cmu_motion("S1", "80_10.bvh")) == 387
+    wave, desc = sequence_motion("builtin-full/S3_gesturing")
+    assert len(wave) == len(load_cmu_motion("S3", "143_25.bvh")) == 329
     walk, desc = sequence_motion("builtin-full/S2_walking")
-    assert 90 <= len(walk) <= len(load_cmu_motion("S2", "walking"))
+    assert 90 <= len(walk) <= len(load_cmu_motion("S2", "07_01.bvh"))
     assert np.abs(walk[:, :2]).max() <= 1000.0 + 1e-6
     step = np.linalg.norm(np.diff(walk[:, :2], axis=0), axis=1)
     assert step.mean() > 10.0  # it walks (60 fps: about 20 mm a frame)
@@ -204,7 +217,7 @@ def test_version_3_turns_elbows_and_knees_into_the_models_hinges():
     lay = get_layout("39")
     for name in ("S2_gesturing", "S3_boxing"):
         v2, d2 = sequence_motion(f"builtin-v2-small/{name}")
-        v3, d3 = sequence_motion(f"builtin-small/{name}")
+        v3, d3 = sequence_motion(f"builtin-v3-small/{name}")
         assert d3["frames"] == d2["frames"] and d3["joints"] == "elbows and knees as hinges"
         ang = v3[:, 3:].reshape(len(v3), 16, 3)
         for joint, axis in (("LElbow", 1), ("RElbow", 1), ("LKnee", 0), ("RKnee", 0)):
@@ -223,11 +236,40 @@ def test_version_3_turns_elbows_and_knees_into_the_models_hinges():
         assert reach(v3) < 1.0 < reach(v2)
 
 
+def test_version_4_gestures_with_143_25_and_keeps_version_3s_other_sequences():
+    """builtin-v4 = version 3 with gesturing from CMU 143_25 (both arms wave), its windows by
+    the same energy rule; walking and boxing are version 3's, pose for pose."""
+    from mocap_gym.datasets.motion.cmu_asset import load_cmu_motion
+    from mocap_gym.datasets.motion.windows import motion_energy, window_scores
+
+    for subject in suites.SUBJECT_NAMES:
+        for action in ("walking", "boxing"):
+            v3, d3 = sequence_motion(f"builtin-v3-small/{subject}_{action}")
+            v4, d4 = sequence_motion(f"builtin-small/{subject}_{action}")
+            np.testing.assert_array_equal(v3, v4)
+            assert d3 == d4
+        v3, d3 = sequence_motion(f"builtin-v3-small/{subject}_gesturing")
+        v4, d4 = sequence_motion(f"builtin-small/{subject}_gesturing")
+        assert (d3["source"], d4["source"]) == ("cmu:111_37.bvh", "cmu:143_25.bvh")
+        assert d4["joints"] == "elbows and knees as hinges" and len(v4) == 60
+        body = load_body(subject)
+        scores = window_scores(
+            motion_energy(body.markers(load_cmu_motion(subject, "143_25.bvh"))), 60
+        )
+        if subject == "S1":
+            assert d4["frames"][0] == int(np.argmax(scores))
+        assert scores[d4["frames"][0]] >= 0.8 * scores.max()
+        # holding the start pose still is far off on every version-4 wave (version 3: 14-21 mm)
+        m = body.markers(v4)
+        assert np.linalg.norm(m - m[:1], axis=2).mean() > 50.0
+
+
 def test_cmu_motion_from_the_shared_clips():
     for action in suites.ACTIONS:
         poses, desc = sequence_motion(f"cmu-v1-small/S1_{action}", MOTIONS)
         assert poses.shape == (10, 51) and np.isfinite(poses).all()
-        assert desc["source"] == f"cmu:{CMU_CLIPS[action]}" and len(desc["sha256"]) == 64
+        assert desc["source"] == f"cmu:{suites.V3_CMU_CLIPS[action]}"
+        assert len(desc["sha256"]) == 64
         assert np.abs(poses[:, :2]).max() <= 1000.0
         # feet near the floor: retargeted onto the subject's own body
         z = load_body("S1").skin(poses[:1])[0][:, 2]
@@ -250,8 +292,10 @@ def test_cmu_needs_a_motion_folder(monkeypatch, tmp_path):
         get_sequence("cmu-small/S1_walking", cache_dir=tmp_path)
     (tmp_path / "m").mkdir()
     (tmp_path / "m" / "07_01.bvh").write_text("HIERARCHY\n")
-    with pytest.raises(FileNotFoundError, match=r"111_37\.bvh"):
+    with pytest.raises(FileNotFoundError, match=r"143_25\.bvh"):
         suites.generate_suite("cmu-small", tmp_path / "cache", tmp_path / "m")
+    with pytest.raises(FileNotFoundError, match=r"111_37\.bvh"):
+        suites.generate_suite("cmu-v3-small", tmp_path / "cache", tmp_path / "m")
     with pytest.raises(FileNotFoundError, match=r"80_10\.bvh"):
         get_sequence("cmu-small/S2_boxing", tmp_path / "cache", tmp_path / "m")
     with pytest.raises(FileNotFoundError, match="does not exist"):
@@ -313,15 +357,16 @@ def test_versions_and_noise_levels_have_their_own_cache_entries(tmp_path):
             "builtin-v1-small/S1_walking",
             "builtin-v2-small/S1_walking",
             "builtin-v3-small/S1_walking",
+            "builtin-v4-small/S1_walking",  # the same motion as v3's: its own entry all the same
             "procedural-small/S1_walking",
             *(f"builtin-small@{lv}/S1_walking" for lv in ("exact", "bgsub-v1", "harsh")),
         )
     }
-    assert len(paths) == 7
+    assert len(paths) == 8
     # an unversioned name and its versioned one share the entry (the same data)
     a = suites._cached_path("builtin-small/S1_walking", tmp_path, None)[0]
-    assert a == suites._cached_path("builtin-v3-small@lab/S1_walking", tmp_path, None)[0]
-    assert a.parent.name == "builtin-v3-small"
+    assert a == suites._cached_path("builtin-v4-small@lab/S1_walking", tmp_path, None)[0]
+    assert a.parent.name == "builtin-v4-small"
 
 
 def test_cli_generate_reuses_the_cache(cache, tmp_path, capsys):
@@ -443,9 +488,10 @@ def test_generate_suite_in_parallel_matches_serial(tmp_path: Path) -> None:
 @needs_motions
 def test_cmu_suite_reads_the_same_motion_as_the_shipped_asset():
     """cmu-small retargets the user's clips; builtin-small ships them as float32."""
-    for name in ("S1_walking", "S2_gesturing", "S3_boxing"):
-        a, da = sequence_motion(f"builtin-small/{name}")
-        b, db = sequence_motion(f"cmu-small/{name}", MOTIONS)
+    for name in ("S1_walking", "S2_gesturing", "S3_boxing", "v3/S2_gesturing"):
+        version, _, name = name.rpartition("/")
+        a, da = sequence_motion(f"builtin{'-' + version if version else ''}-small/{name}")
+        b, db = sequence_motion(f"cmu{'-' + version if version else ''}-small/{name}", MOTIONS)
         assert da["frames"] == db["frames"] and da["sha256"] == db["sha256"]
         np.testing.assert_allclose(a, b, atol=2e-3)  # mm / rad: float32 rounding
 

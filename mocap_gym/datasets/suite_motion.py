@@ -17,6 +17,7 @@ import numpy as np
 from mocap_gym.datasets.suite_names import (
     CMU_CLIPS,
     SUBJECT_NAMES,
+    Family,
     SequenceName,
     parse_name,
 )
@@ -36,26 +37,27 @@ _MIN_SHARE = 0.8
 _AREA_MM = 1000.0
 
 
-def _motions_dir(motions_dir: str | os.PathLike[str] | None) -> Path:
+def _motions_dir(motions_dir: str | os.PathLike[str] | None, family: Family | None = None) -> Path:
     if motions_dir is None:
         env = os.environ.get("MOCAP_GYM_MOTIONS")
         if not env:
+            clips = CMU_CLIPS if family is None else family.clips
             raise ValueError(
                 "the cmu suites are built from CMU BVH clips: pass motions_dir=FOLDER (or set "
-                f"$MOCAP_GYM_MOTIONS) holding {', '.join(CMU_CLIPS.values())} (our CI uses "
+                f"$MOCAP_GYM_MOTIONS) holding {', '.join(clips.values())} (our CI uses "
                 "../shared/motions); the builtin suites ship the same motion"
             )
         motions_dir = env
     return Path(motions_dir)
 
 
-def _cmu_file(motions_dir: Path, action: str) -> Path:
-    f = motions_dir / CMU_CLIPS[action]
+def _cmu_file(motions_dir: Path, family: Family, action: str) -> Path:
+    f = motions_dir / family.clips[action]
     if not f.is_file():
         why = "folder does not exist" if not motions_dir.is_dir() else "file is missing"
         raise FileNotFoundError(
-            f"{f}: the {action} clip of the cmu suites ({why}); the folder must hold "
-            f"{', '.join(CMU_CLIPS.values())} (CMU BVH, cgspeed conversion; see "
+            f"{f}: the {action} clip of the {family.name} suites ({why}); the folder must hold "
+            f"{', '.join(family.clips.values())} (CMU BVH, cgspeed conversion; see "
             "../shared/motions/README.md)"
         )
     return f
@@ -146,11 +148,11 @@ def _raw_motion(name: SequenceName, subject: str, motions_dir) -> tuple[np.ndarr
     if fam.motion == "asset":
         from mocap_gym.datasets.motion.cmu_asset import ASSET_VERSION, asset_meta, load_cmu_motion
 
-        poses = load_cmu_motion(subject, name.action)
-        clip = asset_meta()["clips"][name.action]
+        clip = fam.clips[name.action]
+        poses = load_cmu_motion(subject, clip)
         return poses, {
-            "source": f"cmu:{clip['file']}",
-            "sha256": clip["sha256"],
+            "source": f"cmu:{clip}",
+            "sha256": asset_meta()["clips"][clip]["sha256"],
             "asset_version": ASSET_VERSION,
         }
     if fam.motion == "procedural":
@@ -167,7 +169,7 @@ def _raw_motion(name: SequenceName, subject: str, motions_dir) -> tuple[np.ndarr
         return np.array(motion.poses), {"source": motion.source, "params": params}
     from mocap_gym.datasets.motion import load_motion
 
-    path = _cmu_file(_motions_dir(motions_dir), name.action)
+    path = _cmu_file(_motions_dir(motions_dir, fam), fam, name.action)
     motion = load_motion(path, load_body(subject), fps=variant.fps)
     return np.asarray(motion.poses), {
         "source": f"cmu:{path.name}",

@@ -8,8 +8,10 @@ and lists the names (:func:`parse_name`, :func:`suite_names`, :func:`sequence_na
 from __future__ import annotations
 
 import difflib
+import re
 import zlib
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 from mocap_gym.datasets.synthetic.noise import MaskNoise, get_noise, noise_names
 
@@ -19,6 +21,7 @@ __all__ = [
     "CMU_CLIPS",
     "FAMILIES",
     "SUBJECT_NAMES",
+    "V3_CMU_CLIPS",
     "VARIANTS",
     "Family",
     "SequenceName",
@@ -31,12 +34,17 @@ __all__ = [
 
 SUBJECT_NAMES: tuple[str, ...] = ("S1", "S2", "S3")
 ACTIONS: tuple[str, ...] = ("walking", "gesturing", "boxing")
-#: The CMU clip of each action (files of ``../shared/motions``; see its README).
-CMU_CLIPS: dict[str, str] = {
+#: The CMU clip of each action up to version 3 (files of ``../shared/motions``; see its README):
+#: gesturing is 111_37, a wave of one raised hand.
+V3_CMU_CLIPS: dict[str, str] = {
     "walking": "07_01.bvh",
     "gesturing": "111_37.bvh",
     "boxing": "80_10.bvh",
 }
+#: The CMU clip of each action of the current version (4): gesturing is 143_25 ("Waving": the
+#: left hand raised and waving, then both hands above the head), whose arms move far more than
+#: 111_37's (``docs/format.md``).
+CMU_CLIPS: dict[str, str] = {**V3_CMU_CLIPS, "gesturing": "143_25.bvh"}
 
 
 @dataclass(frozen=True)
@@ -90,9 +98,35 @@ class Family:
     seed_name: str
     #: Elbows and knees re-solved as the model's hinges (version 3; :func:`hinge_poses`).
     hinges: bool = False
+    #: The CMU clip of each action (real-motion families).
+    clips: Mapping[str, str] = field(default_factory=lambda: dict(V3_CMU_CLIPS))
 
 
 FAMILIES: dict[str, Family] = {
+    "builtin-v4": Family(
+        "builtin-v4",
+        "builtin",
+        4,
+        "asset",
+        "energy",
+        "lab",
+        V3_VARIANTS,
+        "builtin-v4",
+        hinges=True,
+        clips=CMU_CLIPS,
+    ),
+    "cmu-v4": Family(
+        "cmu-v4",
+        "cmu",
+        4,
+        "cmu",
+        "energy",
+        "lab",
+        V3_VARIANTS,
+        "cmu-v4",
+        hinges=True,
+        clips=CMU_CLIPS,
+    ),
     "builtin-v3": Family(
         "builtin-v3", "builtin", 3, "asset", "energy", "lab", V3_VARIANTS, "builtin-v3", hinges=True
     ),
@@ -112,7 +146,7 @@ FAMILIES: dict[str, Family] = {
     "cmu-v1": Family("cmu-v1", "cmu", 1, "cmu", "fractions", "bgsub-v1", V1_VARIANTS, "cmu"),
 }
 #: Unversioned family names → their current version.
-ALIASES: dict[str, str] = {"builtin": "builtin-v3", "procedural": "procedural-v2", "cmu": "cmu-v3"}
+ALIASES: dict[str, str] = {"builtin": "builtin-v4", "procedural": "procedural-v2", "cmu": "cmu-v4"}
 
 
 @dataclass(frozen=True)
@@ -151,10 +185,32 @@ def suite_names() -> list[str]:
     return out
 
 
+def _check_version(base: str) -> None:
+    """ValueError listing a family's versions when ``base`` (``FAMILY-vN-VARIANT``) names a
+    version of a known family that does not exist."""
+    match = re.fullmatch(r"([a-z]+)-v(\d+)-([a-z]+)", base)
+    if (
+        not match
+        or match.group(1) not in ALIASES
+        or f"{match.group(1)}-v{match.group(2)}" in FAMILIES
+    ):
+        return
+    family = match.group(1)
+    versions = sorted(f.version for f in FAMILIES.values() if f.base == family)
+    latest = FAMILIES[f"{family}-v{versions[-1]}"]
+    variant = match.group(3) if match.group(3) in latest.variants else next(iter(latest.variants))
+    raise ValueError(
+        f"unknown suite {base!r}: {family} has no version {match.group(2)}; its versions are "
+        f"{', '.join(f'v{v}' for v in versions)} ({family!r} alone means "
+        f"{ALIASES[family].rpartition('-')[2]}), e.g. {latest.name}-{variant}"
+    )
+
+
 def _parse_suite(suite: str) -> tuple[Family, Variant, MaskNoise]:
     if not isinstance(suite, str):
         raise ValueError(f"a suite name is a string, got {suite!r}")
     base, at, noise = suite.partition("@")
+    _check_version(base)
     if base not in suite_names():
         close = difflib.get_close_matches(base, suite_names(), n=3, cutoff=0.5)
         hint = f"; did you mean {', '.join(map(repr, close))}?" if close else ""

@@ -117,6 +117,7 @@ from mocap_gym.datasets.suite_names import (
     FAMILIES,
     SUBJECT_NAMES,
     V1_VARIANTS,
+    V3_CMU_CLIPS,
     VARIANTS,
     Family,
     SequenceName,
@@ -136,6 +137,7 @@ __all__ = [
     "SUBJECT_NAMES",
     "SUITE_VERSION",
     "V1_VARIANTS",
+    "V3_CMU_CLIPS",
     "VARIANTS",
     "Family",
     "SequenceName",
@@ -222,7 +224,7 @@ def _file_lock(path: Path):
 def _cached_path(name: str, cache_dir, motions_dir) -> tuple[Path, np.ndarray | None, dict | None]:
     n = parse_name(name)
     if n.family.motion == "cmu":  # what identifies it without retargeting (cheap): the SHA-256
-        path = _cmu_file(_motions_dir(motions_dir), n.action)
+        path = _cmu_file(_motions_dir(motions_dir, n.family), n.family, n.action)
         poses, desc = None, None
         key = _key(n, None, {"source": f"cmu:{path.name}", "sha256": _sha256(path)})
     else:
@@ -334,7 +336,7 @@ def generate_suite(
     family, variant, _ = _parse_suite(suite)
     if family.motion == "cmu":
         for a in ACTIONS:  # fail before rendering anything
-            _cmu_file(_motions_dir(motions_dir), a)
+            _cmu_file(_motions_dir(motions_dir, family), family, a)
     todo = [
         n for n in names if not (_cached_path(n, cache_dir, motions_dir)[0] / "meta.json").is_file()
     ]
