@@ -200,7 +200,9 @@ def test_tracking_shown_by_hand(tmp_path: Path) -> None:
     assert walk["optimum_error_mm"] == pytest.approx(5.0)  # the frames searched only
     assert wave["best"] == "b" and wave["best_over_hold"] == pytest.approx(10.0 / 12.0)
     assert wave["verdict"] == "beaten, not halved"
-    assert wave["optimum_over_hold"] == pytest.approx(8.0 / 12.0)
+    # the optimum against holding still on the frame it was searched on (frame 0: 10 mm)
+    assert wave["optimum_over_hold"] == pytest.approx(8.0 / 10.0)
+    assert walk["optimum_over_hold"] == pytest.approx(5.0 / 100.0)
     md = "\n".join(tracking_shown_section(frames, refs, tmp_path))
     assert "**walk (39 DOF, 500 evaluations): shows tracking**" in md
     assert "**wave (39 DOF, 500 evaluations): every tracker's error is above half" in md
@@ -247,14 +249,15 @@ def test_reference_table_per_protocol_and_optimum(toy) -> None:
 
     skinned = fair.replace(name="fair-skinned", geometry="skinned").to_dict()
     wider = fair.replace(name="fair-wide", rotation_radius=0.8).to_dict()
+    xor = fair.replace(name="fair-xor", fitness="xor").to_dict()
     grid = Grid(
-        name="pp", protocols=["fair", skinned, wider], algorithms=["random"], layouts=["51"],
+        name="pp", protocols=["fair", skinned, wider, xor], algorithms=["random"], layouts=["51"],
         budgets=[10], sequences=["toyref"], seeds=1,
     )  # fmt: skip
     refs = reference_table(grid.runs(), optimum_frames=2)  # 4 frames: every 2nd
     assert list(refs.columns) == list(REFERENCE_COLUMNS)
     by = {p: r.sort_values("frame") for p, r in refs.groupby("protocol")}
-    assert sorted(by) == ["fair", "fair-skinned", "fair-wide"]
+    assert sorted(by) == ["fair", "fair-skinned", "fair-wide", "fair-xor"]
     # the masks are the rigid model's own silhouettes: exact for `parts`, not for `skinned`
     np.testing.assert_allclose(by["fair"]["truth_fitness"], 0.0, atol=1e-12)
     assert (by["fair-skinned"]["truth_fitness"] > 0.01).all()
@@ -264,7 +267,8 @@ def test_reference_table_per_protocol_and_optimum(toy) -> None:
         by["fair"][cols].reset_index(drop=True), by["fair-wide"][cols].reset_index(drop=True)
     )
     np.testing.assert_allclose(by["fair"]["hold_error_mm"], by["fair-skinned"]["hold_error_mm"])
-    # the optimum on every 2nd frame (0 and 2), NaN elsewhere; at the exact masks: the truth
+    # the optimum on every 2nd frame (0 and 2), NaN elsewhere, scored by each protocol's own
+    # fitness as the truth is (xor too); at the exact masks: the truth
     for r in by.values():
         searched = r["optimum_error_mm"].notna().to_numpy()
         assert searched.tolist() == [True, False, True, False]
@@ -272,3 +276,23 @@ def test_reference_table_per_protocol_and_optimum(toy) -> None:
     np.testing.assert_allclose(by["fair"]["optimum_error_mm"].dropna(), 0.0, atol=1e-9)
     none = reference_table(grid.runs()[:1], optimum_frames=None)
     assert none["optimum_error_mm"].isna().all()
+
+
+def test_reference_floors_read_the_optimum_against_the_truth_on_the_same_frames(tmp_path):
+    """The optimum is searched on some frames only: its fitness is compared with the truth's
+    (and its error with holding still's) on those frames, not with means over all frames."""
+    from mocap_gym.bench.report_references import reference_section
+
+    frames, refs = _shown_case()
+    # the truth fits frame 0 (searched) better than frame 1 (not searched)
+    refs = refs.assign(truth_fitness=np.where(refs["frame"] == 0, 0.06, 0.2))
+    reference_section(frames, refs, tmp_path)
+    floors = pd.read_csv(tmp_path / "reference_floors.csv").set_index("sequence")
+    for seq in ("walk", "wave"):
+        r = floors.loc[seq]
+        assert r["truth_fitness"] == pytest.approx(0.13)  # all frames
+        assert r["optimum_frames"] == 1
+        assert r["optimum_truth_fitness"] == pytest.approx(0.06)  # frame 0 only
+        assert r["optimum_fitness"] <= r["optimum_truth_fitness"]
+    assert floors.loc["walk", "optimum_hold_error_mm"] == pytest.approx(100.0)
+    assert floors.loc["wave", "optimum_hold_error_mm"] == pytest.approx(10.0)

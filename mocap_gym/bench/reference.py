@@ -25,7 +25,8 @@ optimum_error_mm  eq. 20 error of the *fitness's optimum near the truth*: the be
                   first; NaN on the others, and without a true pose). What the fitness
                   itself costs: more evaluations do not remove it, and where it is close to
                   ``hold_error_mm`` the sequence leaves no room to show tracking
-optimum_fitness   fitness of that optimum (at most ``truth_fitness``)
+optimum_fitness   fitness of that optimum (at most ``truth_fitness`` of the same frame: the
+                  search starts at the truth and scores it with the same fitness)
 ================  =============================================================================
 
 One row per (sequence, layout, protocol, frame): the fitness columns are each protocol's (its
@@ -95,7 +96,6 @@ MASK_QUALITY_COLUMNS = (
 def _reference_rows(
     tracking, sequence_name: str, frames: tuple | None, optimum_frames: int | None
 ) -> pd.DataFrame:
-    from mocap_gym.fitness.silhouette import fitness_from_counts
     from mocap_gym.tracking.optimum import optimum_baseline
     from mocap_gym.tracking.tracker import frame_indices, hold_baseline, start_pose
 
@@ -115,9 +115,8 @@ def _reference_rows(
     for i, t in enumerate(idx):
         ok = truth is not None and np.all(np.isfinite(truth[t]))
         poses = np.stack([hold, truth[t]]) if ok else hold[None]
-        fg = tracking.foreground(int(t))
-        c = tracking.renderer.counts(poses, fg)
-        fit = fitness_from_counts(c[..., 0], c[..., 1], fg.area).mean(axis=1)
+        # the runs' own fitness (kind, geometry), as the optimum's search scores the truth
+        fit = tracking.score(poses, tracking.foreground(int(t)))
         hold_fit[i] = fit[0]
         if ok:
             truth_fit[i] = fit[1]

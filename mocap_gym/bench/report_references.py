@@ -47,14 +47,13 @@ def reference_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) ->
         "frames": ("frame", "size"),
         "hold_error_mm": ("hold_error_mm", "mean"),
         "truth_error_mm": ("truth_error_mm", "mean"),
-        "optimum_error_mm": ("optimum_error_mm", "mean"),
         "hold_fitness": ("hold_fitness", "mean"),
         "truth_fitness": ("truth_fitness", "mean"),
-        "optimum_fitness": ("optimum_fitness", "mean"),
-        "optimum_frames": ("optimum_error_mm", "count"),
     }
     agg = {k: v for k, v in agg.items() if v[0] in tracked.columns}
     per_seq = tracked.groupby(by).agg(**agg).reset_index()
+    if "optimum_error_mm" in tracked.columns:
+        per_seq = per_seq.merge(_optimum_floors(tracked, by), on=by, how="left")
     per_seq.to_csv(tables / "reference_floors.csv", index=False)
     comp = compare_with_references(frames, refs)
     comp.to_csv(tables / "reference_comparison.csv", index=False)
@@ -70,6 +69,9 @@ def reference_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) ->
         "**optimum** = the best pose of a long search started at that truth "
         "(`mocap_gym.tracking.optimum`, on `optimum_frames` of the frames): the pose the "
         "fitness prefers near the truth, whose error no number of evaluations removes. "
+        "The `optimum_*` columns are means over those frames only, the truth's and holding "
+        "still's among them (`optimum_truth_fitness`, `optimum_hold_error_mm`), so that the "
+        "optimum is read against the truth on the same frames. "
         "Errors in mm (Eq. 20), fitness as Eq. 5 (lower is better).",
         "",
         markdown_table(per_seq),
@@ -99,6 +101,25 @@ def reference_section(frames: pd.DataFrame, refs: pd.DataFrame, tables: Path) ->
         key=lambda c: c.map(order) if c.name == "treatment" else c,
     )
     return [*md, markdown_table(comp), ""]
+
+
+def _optimum_floors(tracked: pd.DataFrame, by: list[str]) -> pd.DataFrame:
+    """Per ``by`` group, over the frames where the optimum was searched: how many
+    (``optimum_frames``), the optimum's mean error and fitness, and the truth's fitness and
+    holding still's error on those same frames."""
+    searched = tracked[tracked["optimum_error_mm"].notna()]
+    out = searched.groupby(by).agg(
+        optimum_frames=("optimum_error_mm", "size"),
+        optimum_error_mm=("optimum_error_mm", "mean"),
+        optimum_hold_error_mm=("hold_error_mm", "mean"),
+        optimum_fitness=("optimum_fitness", "mean"),
+        optimum_truth_fitness=("truth_fitness", "mean"),
+    )
+    out = out.reset_index()
+    keys = tracked[by].drop_duplicates()
+    out = keys.merge(out, on=by, how="left")
+    out["optimum_frames"] = out["optimum_frames"].fillna(0).astype(np.int64)
+    return out
 
 
 def mask_quality_section(quality: pd.DataFrame, tables: Path) -> list[str]:
@@ -137,7 +158,8 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
     those frames), ``best_error_mm``, ``best_over_hold``, ``best_fits_truth`` (the share of its
     frames whose estimate fits the masks at least as well as the true pose; NaN without a true
     pose), ``optimum_error_mm`` (the fitness's optimum near the truth, NaN if not computed),
-    ``optimum_over_hold`` and ``verdict`` (``shows tracking``: best / hold at most
+    ``optimum_over_hold`` (against holding still on the same frames, those the optimum was
+    searched on) and ``verdict`` (``shows tracking``: best / hold at most
     :data:`SHOWN_RATIO`; ``beaten, not halved``; ``not beaten``; ``nothing to track``: holding
     still is exact on those frames).
     """
@@ -156,12 +178,16 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
     best = per.loc[per.groupby(group, sort=True)["mean_error_mm"].idxmin()].reset_index(drop=True)
     if "optimum_error_mm" in refs.columns:
         where = ["layout", "sequence", *by_protocol]
-        optimum = tracked_references(frames, refs).groupby(where)["optimum_error_mm"].mean()
-        best = best.merge(optimum.reset_index(), on=where, how="left")
+        optimum = _optimum_floors(tracked_references(frames, refs), where)
+        best = best.merge(
+            optimum[[*where, "optimum_error_mm", "optimum_hold_error_mm"]], on=where, how="left"
+        )
     else:
-        best["optimum_error_mm"] = np.nan
+        best["optimum_error_mm"] = best["optimum_hold_error_mm"] = np.nan
     hold = best["mean_hold_error_mm"].where(best["mean_hold_error_mm"] > 0)
     ratio = best["mean_error_mm"] / hold
+    # the optimum against holding still on the frames it was searched on
+    optimum_hold = best["optimum_hold_error_mm"].where(best["optimum_hold_error_mm"] > 0)
     verdict = np.select(
         [hold.isna(), ratio <= SHOWN_RATIO, ratio < 1.0],
         ["nothing to track", "shows tracking", "beaten, not halved"],
@@ -176,7 +202,7 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
         }
     ).assign(
         best_over_hold=ratio,
-        optimum_over_hold=best["optimum_error_mm"] / hold,
+        optimum_over_hold=best["optimum_error_mm"] / optimum_hold,
         verdict=verdict,
     )
     if not by_protocol:
