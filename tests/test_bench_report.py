@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from PIL import Image
@@ -88,10 +89,17 @@ def test_report_pngs_are_valid_images(full_report: tuple[Path, str]) -> None:
 
 
 def test_report_findings_and_failures(full_report: tuple[Path, str]) -> None:
-    _, md = full_report
+    path, md = full_report
     for key in st.FINDINGS:
         assert "**holds**" in _finding_line(md, key)
     assert "6 of 6 pairs significantly support it" in _finding_line(md, "ea_beats_pf")
+    # each verdict comes with its effect: the median over its pairs of the median difference
+    found = pd.read_csv(path.parent / "tables" / "findings.csv").set_index("finding")
+    wil = pd.read_csv(path.parent / "tables" / "wilcoxon.csv")
+    for key in st.FINDINGS:
+        effect = np.median(wil.loc[wil["finding"] == key, "median_diff_mm"])
+        assert found.loc[key, "median_diff_mm"] == pytest.approx(effect) and effect < 0
+        assert f"effect: median paired difference {effect:.1f} mm" in _finding_line(md, key)
     failed = md[md.index("## Failed runs") :]
     assert "apf-28-500-S1_walking-0" in failed
     assert "RuntimeError: synthetic failure of apf-28-500-S1_walking-0" in failed

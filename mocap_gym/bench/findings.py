@@ -215,8 +215,11 @@ def evaluate_findings(wilcoxon: pd.DataFrame, alpha: float = 0.05) -> pd.DataFra
 
     Returns:
         One row per finding: ``finding, description, n_pairs, n_tested, n_support,
-        n_contradict, max_p_holm, verdict, reason, details`` where ``details`` lists
-        ``pair (better, p_holm)``.
+        n_contradict, max_p_holm, verdict, reason, details, median_diff_mm`` where ``details``
+        lists ``pair (better, p_holm, median diff)`` and ``median_diff_mm`` (the finding's
+        effect) is the median over its tested pairs of each pair's median paired difference
+        error_a − error_b in mm (negative: the direction the paper claims; NaN when no pair
+        was tested or ``wilcoxon`` has no ``median_diff_mm`` column).
     """
     rows = []
     for key, desc in FINDINGS.items():
@@ -233,6 +236,7 @@ def evaluate_findings(wilcoxon: pd.DataFrame, alpha: float = 0.05) -> pd.DataFra
             "verdict": "not testable",
             "reason": "",
             "details": "",
+            "median_diff_mm": np.nan,
         }
         if sub.empty:
             row["reason"] = "none of its pairs has both members in the results"
@@ -256,9 +260,19 @@ def evaluate_findings(wilcoxon: pd.DataFrame, alpha: float = 0.05) -> pd.DataFra
                 row["verdict"] = "partly"
             else:
                 row["verdict"] = "not significant"
+            diffs = (
+                tested["median_diff_mm"].to_numpy(np.float64)
+                if "median_diff_mm" in tested.columns
+                else np.full(len(tested), np.nan)
+            )
+            if np.isfinite(diffs).any():
+                row["median_diff_mm"] = float(np.nanmedian(diffs))
             row["details"] = "; ".join(
-                f"{name} ({better or 'tie'}, p_holm={p:.3g})"
-                for name, better, p in zip(tested["pair"], tested["better"], p_holm, strict=True)
+                f"{name} ({better or 'tie'}, p_holm={p:.3g}"
+                + (f", median {d:+.1f} mm)" if np.isfinite(d) else ")")
+                for name, better, p, d in zip(
+                    tested["pair"], tested["better"], p_holm, diffs, strict=True
+                )
             )
             reasons = [f"{len(sub) - len(tested)} pair(s) could not be tested"] * (
                 len(tested) < len(sub)
@@ -321,10 +335,7 @@ def findings_by_protocol(
             wil = pd.DataFrame(columns=["finding", "p_value", "median_diff_mm"])
         wil = wil.assign(protocol=protocol, p_holm=_holm_within_findings(wil))
         found = evaluate_findings(wil, alpha=alpha)
-        tested = wil[wil["p_value"].notna()]
-        median = tested.groupby("finding")["median_diff_mm"].median()
         found.insert(2, "protocol", protocol)
-        found["median_diff_mm"] = found["finding"].map(median).astype(np.float64)
         verdicts.append(found)
         pairs.append(wil)
     if not verdicts:

@@ -320,10 +320,17 @@ def _findings_section(inp: _Inputs) -> list[str]:
     for _, r in findings.iterrows():
         line = f"- **{r['description']}**: **{r['verdict']}**"
         if r["n_tested"]:
+            effect = (
+                f"effect: median paired difference {float(r['median_diff_mm']):.1f} mm "
+                "(the median over its pairs of error(first) − error(second); negative: the "
+                "paper's direction); "
+                if pd.notna(r["median_diff_mm"])
+                else ""
+            )
             line += (
-                f" — {r['n_support']} of {r['n_tested']} pairs significantly support it, "
-                f"{r['n_contradict']} contradict it; largest Holm p = {_p(r['max_p_holm'])}. "
-                f"Pairs: {r['details']}."
+                f" — {effect}{r['n_support']} of {r['n_tested']} pairs significantly support "
+                f"it, {r['n_contradict']} contradict it; largest Holm p = "
+                f"{_p(r['max_p_holm'])}. Pairs: {r['details']}."
             )
         if r["reason"]:
             line += f" ({r['reason']}.)" if not r["n_tested"] else f" Note: {r['reason']}."
