@@ -72,7 +72,7 @@ def test_presets_ship_and_paper_is_the_spec_grid() -> None:
     ("name", "runs"),
     [
         ("paper", 12960),
-        ("quick", 24),
+        ("quick", 144),
         ("quick-v1", 144),
         ("protocols", 1080),
         ("smoke", 4),
@@ -294,3 +294,31 @@ def test_paired_seeds_share_the_rng_seed_across_protocols(dummy: str) -> None:
         {**base, "paired_seeds": False}).runs()]  # fmt: skip
     with pytest.raises(ValueError, match="paired_seeds must be true or false"):
         Grid.from_dict({**base, "paired_seeds": "yes"})
+
+
+def test_the_main_job_can_test_every_finding_of_the_paper() -> None:
+    """The main job's grid (``quick``): every pair of each of the paper's three findings has at
+    least 9 paired problems and both layouts (28, 39) run, so that data in the paper's
+    direction make every finding hold under Wilcoxon + Holm at 0.05."""
+    from mocap_gym.bench.findings import findings_by_protocol
+    from tests.bench_synthetic import synthetic_results
+
+    grid = Grid.preset("quick").validate()
+    assert set(grid.layouts) == {"28", "39"} and {a.name for a in grid.algorithms} == {
+        "apf", "psapf", "cmaes", "h-cmaes", "de", "h-de", "pso", "h-pso",
+    }  # fmt: skip
+    runs = grid.runs()
+    df = synthetic_results(
+        layouts=grid.layouts,
+        budgets=grid.budgets,
+        sequences=sorted({r.sequence for r in runs}),
+        seeds=grid.seed_indices(),
+        n_frames=2,
+        n_failed=0,
+        nan_every=0,
+    )
+    assert df.groupby(["algorithm", "layout", "budget", "sequence", "seed"]).ngroups == len(runs)
+    findings, pairs = findings_by_protocol(df)
+    assert (pairs.loc[pairs["finding"].notna(), "n"] >= 9).all()
+    assert len(pairs[pairs["finding"].notna()]) == 6 + 6 + 3
+    assert (findings["verdict"] == "holds").all(), findings[["finding", "verdict", "reason"]]
