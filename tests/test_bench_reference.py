@@ -296,3 +296,20 @@ def test_reference_floors_read_the_optimum_against_the_truth_on_the_same_frames(
         assert r["optimum_fitness"] <= r["optimum_truth_fitness"]
     assert floors.loc["walk", "optimum_hold_error_mm"] == pytest.approx(100.0)
     assert floors.loc["wave", "optimum_hold_error_mm"] == pytest.approx(10.0)
+
+
+def test_reference_table_on_several_processes_is_the_same(tmp_path: Path) -> None:
+    """``workers`` > 1 computes the floors on a process pool: the same table as one process."""
+    from mocap_gym.datasets.formats.disk import save_sequence
+
+    folder = save_sequence(make_toy_sequence(n_frames=3, size=(96, 72), seed=5), tmp_path / "toy")
+    grid = Grid(
+        name="par", algorithms=["random"], layouts=["51", "28"], budgets=[10],
+        sequences=[str(folder)], seeds=1,
+    )  # fmt: skip
+    one = reference_table(grid.runs(), optimum_frames=2)
+    two = reference_table(grid.runs(), optimum_frames=2, workers=2)
+    pd.testing.assert_frame_equal(one, two)
+    assert one["optimum_error_mm"].notna().sum() == 2 * 2
+    with pytest.raises(ValueError, match="workers"):
+        reference_table(grid.runs(), workers=0)

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -252,7 +253,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.report:
         cmd_report(
             argparse.Namespace(
-                dir=args.out, report_dir=None, alpha=0.05, title=None, no_references=False
+                dir=args.out,
+                report_dir=None,
+                alpha=0.05,
+                title=None,
+                no_references=False,
+                workers=getattr(args, "workers", None),
             )
         )
     return status
@@ -291,6 +297,12 @@ def register_report(subparsers: Any) -> argparse.ArgumentParser:
         help="leave out the reference floors (the error of not tracking and the fitness of the "
         "true pose) and the mask quality, which load the grid's sequences",
     )
+    p.add_argument(
+        "--workers",
+        type=positive_int,
+        default=None,
+        help="processes computing the reference floors (default: all cores)",
+    )
     p.set_defaults(func=cmd_report)
     return p
 
@@ -321,9 +333,10 @@ def _key_sections(md: str, max_lines: int = 40) -> str:
     return "\n".join(out)
 
 
-def _references(df, meta: dict):
+def _references(df, meta: dict, workers: int = 1):
     """``(reference floors, mask quality)`` of the results' sequences (each None, with a
-    warning on stderr, when it cannot be computed here, e.g. the grid's sequences are gone)."""
+    warning on stderr, when it cannot be computed here, e.g. the grid's sequences are gone);
+    the floors computed on ``workers`` processes."""
     from mocap_gym.bench.grid import Grid
     from mocap_gym.bench.reference import mask_quality_table, reference_table
 
@@ -334,7 +347,10 @@ def _references(df, meta: dict):
     except Exception as e:  # the report stands without them
         print(f"warning: reference floors and mask quality left out: {e}", file=sys.stderr)
         return None, None
-    refs = _or_warn("reference floors", lambda: reference_table(specs, progress=True))
+    refs = _or_warn(
+        "reference floors",
+        lambda: reference_table(specs, progress=True, workers=workers),
+    )
     return refs, _or_warn("mask quality", lambda: mask_quality_table(specs))
 
 
@@ -389,7 +405,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     grid = meta.get("grid")
     name = grid.get("name", "") if isinstance(grid, dict) else ""
     title = args.title or (f"mocap_gym benchmark: grid {name!r}" if name else "mocap_gym benchmark")
-    refs, quality = (None, None) if args.no_references else _references(df, meta)
+    workers = args.workers or os.cpu_count() or 1
+    refs, quality = (None, None) if args.no_references else _references(df, meta, workers)
     anytime = _anytime_logs(Path(args.dir))
     try:
         path = write_report(
@@ -512,6 +529,8 @@ def default_job(out: Path = DEFAULT_OUT) -> int:
     if status == 2:
         return status
     rep = cmd_report(
-        argparse.Namespace(dir=out, report_dir=None, alpha=0.05, title=None, no_references=False)
+        argparse.Namespace(
+            dir=out, report_dir=None, alpha=0.05, title=None, no_references=False, workers=None
+        )
     )
     return status or rep

@@ -143,7 +143,10 @@ def _reference_rows(
 
 
 def reference_table(
-    specs: Iterable, progress: bool = False, optimum_frames: int | None = OPTIMUM_FRAMES
+    specs: Iterable,
+    progress: bool = False,
+    optimum_frames: int | None = OPTIMUM_FRAMES,
+    workers: int = 1,
 ) -> pd.DataFrame:
     """The reference floors of the (sequence, layout, protocol) triples of ``specs`` (grid
     ``RunSpec``s).
@@ -152,12 +155,15 @@ def reference_table(
     pose is the one those runs start from (:func:`mocap_gym.tracking.tracker.start_pose`).
     ``optimum_frames``: search the fitness's optimum on at most this many tracked frames of each
     sequence, spread evenly (None or 0: not at all, the optimum columns NaN). Protocols that
-    score alike (fitness kind and geometry) share one computation. A sequence that cannot be
-    loaded, or two runs of one (sequence, layout) with different source, backend, resolution,
-    tracking model or frames, raise ``ValueError``.
+    score alike (fitness kind and geometry) share one computation. ``workers`` > 1: the
+    computations run on that many processes (``spawn``), with the same result (each frame's
+    search draws from its own seeded generator). A sequence that cannot be loaded, or two runs
+    of one (sequence, layout) with different source, backend, resolution, tracking model or
+    frames, raise ``ValueError``.
     """
-    from mocap_gym.bench.runner import cached_tracking
+    from mocap_gym._values import integer
 
+    workers = integer(workers, "workers", 1)
     chosen: dict[tuple[str, str, str], object] = {}
     setting_of: dict[tuple[str, str], tuple] = {}
     for spec in specs:
@@ -170,24 +176,64 @@ def reference_table(
             )
         chosen.setdefault((spec.sequence, spec.layout, spec.protocol), spec)
     items = sorted(chosen.items())
-    if progress:
-        from tqdm.auto import tqdm
-
-        items = tqdm(items, desc="reference floors", unit="seq")
-    parts, done = [], {}
+    todo: dict[tuple, object] = {}  # one computation per scoring
+    for (name, layout, _), spec in items:
+        p = spec.protocol_object()
+        todo.setdefault((name, layout, p.fitness, p.geometry), spec)
+    done = _compute(todo, optimum_frames, workers, progress)
+    parts = []
     for (name, layout, protocol), spec in items:
         p = spec.protocol_object()
-        scoring = (name, layout, p.fitness, p.geometry)
-        if scoring not in done:
-            try:
-                tracking = cached_tracking(spec)
-            except Exception as e:
-                raise ValueError(f"sequence {name!r} ({spec.source}) cannot be loaded: {e}") from e
-            done[scoring] = _reference_rows(tracking, name, spec.frames, optimum_frames)
-        parts.append(done[scoring].assign(protocol=protocol))
+        parts.append(done[(name, layout, p.fitness, p.geometry)].assign(protocol=protocol))
     if not parts:
         return pd.DataFrame({c: pd.Series(dtype=object) for c in REFERENCE_COLUMNS})
     return pd.concat(parts, ignore_index=True)[list(REFERENCE_COLUMNS)]
+
+
+def _one_reference(item: tuple) -> pd.DataFrame:
+    """The reference rows of one (scoring key, spec, optimum frames) (a worker's task)."""
+    from mocap_gym.bench.runner import cached_tracking
+
+    (name, *_), spec, optimum_frames = item
+    try:
+        tracking = cached_tracking(spec)
+    except Exception as e:
+        raise ValueError(f"sequence {name!r} ({spec.source}) cannot be loaded: {e}") from e
+    return _reference_rows(tracking, name, spec.frames, optimum_frames)
+
+
+def _compute(todo: dict, optimum_frames, workers: int, progress: bool) -> dict:
+    """{scoring key: reference rows} of every computation in ``todo`` ({key: spec})."""
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(todo), desc="reference floors", unit="seq")
+    out: dict = {}
+    try:
+        if workers == 1 or len(todo) < 2:
+            for key, spec in todo.items():
+                out[key] = _one_reference((key, spec, optimum_frames))
+                if bar is not None:
+                    bar.update()
+            return out
+        from mocap_gym.bench.executors import ProcessExecutor
+
+        ex = ProcessExecutor(min(workers, len(todo)))
+        tasks = [(key, spec, optimum_frames) for key, spec in todo.items()]
+        try:
+            for (key, _, _), rows, err in ex.map_unordered(_one_reference, tasks):
+                if err is not None:
+                    raise ValueError(str(err).strip().splitlines()[-1])
+                out[key] = rows
+                if bar is not None:
+                    bar.update()
+        finally:
+            ex.close()
+        return out
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 def align_references(frames: pd.DataFrame, refs: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
