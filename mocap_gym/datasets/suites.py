@@ -15,14 +15,18 @@ earlier results can be regenerated.
 =================  ========================================================================
 family             motion
 =================  ========================================================================
-``builtin-v3``     real motion, shipped: the three CMU clips retargeted onto each subject
+``builtin-v4``     real motion, shipped: CMU clips retargeted onto each subject
 (``builtin``)      (:mod:`mocap_gym.datasets.motion.cmu_asset`; nothing to download): walk
-                   ``07_01``, wave ``111_37``, boxing ``80_10``; elbows and knees re-solved
-                   as the model's hinges (*Joints* below); small variant at 320x240
+                   ``07_01``, waving ``143_25`` (both arms), boxing ``80_10``; elbows and
+                   knees re-solved as the model's hinges (*Joints* below); small variant at
+                   320x240
 ``procedural-v2``  procedural walking (normative gait curves), gesturing and boxing
 (``procedural``)   (:func:`mocap_gym.datasets.motion.procedural_motion`), fixed seeds
-``cmu-v3``         the same CMU clips, read and retargeted from a folder the user names
+``cmu-v4``         the same CMU clips, read and retargeted from a folder the user names
 (``cmu``)          (``motions_dir=`` or ``$MOCAP_GYM_MOTIONS``; our CI uses ``../shared/motions``)
+``builtin-v3``     version 3, as it was: version 4 with gesturing from the one-hand wave
+                   ``111_37`` (what ``builtin`` meant before version 4)
+``cmu-v3``         the cmu suite of version 3, as it was
 ``builtin-v2``     version 2, as it was: the CMU clips with three-axis elbows and knees,
                    small variant at 192x144 (what ``builtin`` meant before version 3)
 ``cmu-v2``         the cmu suite of version 2, as it was
@@ -34,7 +38,7 @@ family             motion
 =========  ===========  ========  =====  ======  =============================================
 variant    frames       size      fps    images  use
 =========  ===========  ========  =====  ======  =============================================
-small      60 (1 s)     320x240   60     jpg     the main job, tests, quick presets (version 3)
+small      60 (1 s)     320x240   60     jpg     the main job, tests, quick presets (versions 3, 4)
 full       whole clip   640x480   60     jpg     benchmarks (generated on demand, minutes)
 v2 small   60 (1 s)     192x144   60     jpg     ``builtin-v2`` / ``procedural-v2`` / ``cmu-v2``
 v1 small   10           320x240   60     png     ``builtin-v1`` / ``cmu-v1`` only
@@ -61,7 +65,12 @@ bone, the hinge the flexion, and the wrist (ankle) the hand's (foot's) rotation
 1 mm on average (up to 9 mm where a limb is nearly straight) and the 39-DOF model reaches the
 true pose exactly.
 
-**Windows** (versions 2 and 3). Each sequence is the stretch of its clip where the action happens: the
+**Gesturing** (version 4). Versions 2 and 3 gestured with CMU 111_37, a wave of one raised
+hand, on which holding the start pose still was only 13.6-21.2 mm off over 60 frames, too
+little to show tracking under the ``lab`` masks; version 4 takes CMU 143_25, whose arms move
+far more (``docs/format.md``), with the same windows rule.
+
+**Windows** (versions 2, 3 and 4). Each sequence is the stretch of its clip where the action happens: the
 window of maximal joint motion energy (mean squared speed of the subject's 15 virtual joints,
 root translation included), S1 first, then S2 and S3 each at least half a window away from the
 starts already chosen where the clip has another window with 80 % of the best one's energy, and
