@@ -208,6 +208,14 @@ def test_tracking_shown_by_hand(tmp_path: Path) -> None:
     assert "**wave (39 DOF, 500 evaluations): every tracker's error is above half" in md
     assert "no search can be expected to halve" in md
     assert "under `fair`" not in md  # one protocol: not named
+    assert "model's reach" not in md  # the layout reaches the truth exactly
+    far = refs.assign(truth_error_mm=np.where(refs["sequence"] == "wave", 3.0, 0.0))
+    md = "\n".join(tracking_shown_section(frames, far, tmp_path))
+    assert "The 39-DOF model's reach is itself 3.0 mm off (0.25 of holding still)" in md
+    assert md.count("model's reach is itself") == 1  # walk shows tracking: no diagnosis
+    assert tracking_shown_table(frames, far).set_index("sequence").loc[
+        "wave", "truth_over_hold"
+    ] == pytest.approx(3.0 / 12.0)
     worse = frames.assign(error_mm=frames["error_mm"] + 10.0)
     again = tracking_shown_table(worse, refs).set_index("sequence")
     assert again.loc["wave", "verdict"] == "not beaten"

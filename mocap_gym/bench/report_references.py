@@ -157,7 +157,10 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
     with a valid error), ``hold_error_mm``, ``best`` (the treatment of lowest mean error over
     those frames), ``best_error_mm``, ``best_over_hold``, ``best_fits_truth`` (the share of its
     frames whose estimate fits the masks at least as well as the true pose; NaN without a true
-    pose), ``optimum_error_mm`` (the fitness's optimum near the truth, NaN if not computed),
+    pose), ``truth_error_mm`` (the reachable truth's error: the true pose with the DOF outside
+    the layout held at the start pose, as every run holds them; what the layout itself costs)
+    and ``truth_over_hold``, ``optimum_error_mm`` (the fitness's optimum near the truth, NaN if
+    not computed),
     ``optimum_over_hold`` (against holding still on the same frames, those the optimum was
     searched on) and ``verdict`` (``shows tracking``: best / hold at most
     :data:`SHOWN_RATIO`; ``beaten, not halved``; ``not beaten``; ``nothing to track``: holding
@@ -167,8 +170,8 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
 
     cols = [
         "layout", "budget", "sequence", "protocol", "frames", "hold_error_mm", "best",
-        "best_error_mm", "best_over_hold", "best_fits_truth", "optimum_error_mm",
-        "optimum_over_hold", "verdict",
+        "best_error_mm", "best_over_hold", "best_fits_truth", "truth_error_mm",
+        "truth_over_hold", "optimum_error_mm", "optimum_over_hold", "verdict",
     ]  # fmt: skip
     by_protocol = ["protocol"] if "protocol" in frames.columns else []
     group = ["layout", "budget", "sequence", *by_protocol]
@@ -176,8 +179,10 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
     if per.empty:
         return pd.DataFrame(columns=cols)
     best = per.loc[per.groupby(group, sort=True)["mean_error_mm"].idxmin()].reset_index(drop=True)
+    where = ["layout", "sequence", *by_protocol]
+    truth = tracked_references(frames, refs).groupby(where)["truth_error_mm"].mean()
+    best = best.merge(truth.reset_index(), on=where, how="left")
     if "optimum_error_mm" in refs.columns:
-        where = ["layout", "sequence", *by_protocol]
         optimum = _optimum_floors(tracked_references(frames, refs), where)
         best = best.merge(
             optimum[[*where, "optimum_error_mm", "optimum_hold_error_mm"]], on=where, how="left"
@@ -202,6 +207,7 @@ def tracking_shown_table(frames: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFra
         }
     ).assign(
         best_over_hold=ratio,
+        truth_over_hold=best["truth_error_mm"] / hold,
         optimum_over_hold=best["optimum_error_mm"] / optimum_hold,
         verdict=verdict,
     )
@@ -232,6 +238,14 @@ def _shown_sentence(r: pd.Series, with_protocol: bool = True) -> str:
         else "every tracker's error is above half of holding still"
     )
     line = f"- **{where}: {head}**: {best}."
+    reach = r.get("truth_error_mm", np.nan)
+    if pd.notna(reach) and reach > 0.05:
+        line += (
+            f" The {r['layout']}-DOF model's reach is itself {reach:.1f} mm off "
+            f"({r['truth_over_hold']:.2f} of holding still): the true pose with the DOF outside "
+            "the layout held at the start pose, as every run holds them, so part of the motion "
+            "is out of this model's reach."
+        )
     opt, fits = r["optimum_error_mm"], r["best_fits_truth"]
     if pd.notna(opt):
         line += (
