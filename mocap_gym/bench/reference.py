@@ -192,6 +192,8 @@ def reference_table(
 
 def _one_reference(item: tuple) -> pd.DataFrame:
     """The reference rows of one (scoring key, spec, optimum frames) (a worker's task)."""
+    from threadpoolctl import threadpool_limits
+
     from mocap_gym.bench.runner import cached_tracking
 
     (name, *_), spec, optimum_frames = item
@@ -199,7 +201,10 @@ def _one_reference(item: tuple) -> pd.DataFrame:
         tracking = cached_tracking(spec)
     except Exception as e:
         raise ValueError(f"sequence {name!r} ({spec.source}) cannot be loaded: {e}") from e
-    return _reference_rows(tracking, name, spec.frames, optimum_frames)
+    # one BLAS thread, as a tracked run has: pycma's small matrices gain nothing from more, and
+    # several processes of several threads each would oversubscribe the cores
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _reference_rows(tracking, name, spec.frames, optimum_frames)
 
 
 def _compute(todo: dict, optimum_frames, workers: int, progress: bool) -> dict:
