@@ -119,7 +119,7 @@ def test_sequence_floors(capsys):
         assert r["searched"] == 2 and r["hold_mm"] > r["optimum_mm"] >= 0.0
         assert r["optimum_over_hold"] == pytest.approx(r["optimum_mm"] / r["hold_mm"])
     out = capsys.readouterr().out
-    assert "| S2_gesturing | 13.6 |" in out and "optimum / hold" in out
+    assert "| S2_gesturing | 85.2 |" in out and "optimum / hold" in out  # version 4: 143_25
     with pytest.raises(SystemExit, match="none of them"):
         load("sequence_floors").main(["--sequences", "S9_flying"])
 
