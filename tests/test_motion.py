@@ -28,7 +28,7 @@ from mocap_gym.datasets.motion.procedural import (
 from mocap_gym.datasets.motion.retarget import lowest_foot_point, retarget_clip
 
 MOTIONS = Path(__file__).resolve().parents[2] / "shared" / "motions"
-CLIPS = {"07_01.bvh": 317, "80_10.bvh": 774, "111_37.bvh": 325}
+CLIPS = {"07_01.bvh": 317, "80_10.bvh": 774, "111_37.bvh": 325, "143_25.bvh": 659}
 needs_clips = pytest.mark.skipif(
     not all((MOTIONS / f).is_file() for f in CLIPS),
     reason=f"CMU clips not found in {MOTIONS} (the shared/ folder beside the repository)",
