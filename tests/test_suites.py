@@ -350,6 +350,16 @@ def test_a_definition_change_invalidates_the_cache(cache, monkeypatch):
     assert suites._cached_path(seq.name, root, None)[0] != before
 
 
+def test_the_cache_key_ignores_the_sign_of_zero():
+    """A rebuilt motion asset may turn 1e-16 into -1e-16 (another CPU's math library): the
+    sequence's data are the same, and so is its cache entry."""
+    n = suites.parse_name("builtin-v3-small/S1_walking")
+    poses, desc = sequence_motion(n.canonical)
+    flipped = np.where(np.abs(poses) < 1e-9, -1e-15, poses)
+    assert suites._key(n, poses, desc) == suites._key(n, flipped, desc)
+    assert suites._key(n, poses, desc) != suites._key(n, poses + 1e-3, desc)
+
+
 def test_versions_and_noise_levels_have_their_own_cache_entries(tmp_path):
     paths = {
         suites._cached_path(n, tmp_path, None)[0]

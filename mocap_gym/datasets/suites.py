@@ -207,8 +207,8 @@ def _key(n: SequenceName, poses: np.ndarray | None, desc: dict) -> str:
     h.update(json.dumps(_recording_params(n), sort_keys=True).encode())
     h.update(_scene_fingerprint().encode())
     h.update(json.dumps(desc, sort_keys=True, default=str).encode())
-    if poses is not None:
-        h.update(np.round(poses, 6).tobytes())
+    if poses is not None:  # + 0.0: -0.0 (a value within rounding of zero) hashes as 0.0
+        h.update((np.round(poses, 6) + 0.0).tobytes())
     return h.hexdigest()[:12]
 
 
