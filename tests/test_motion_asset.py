@@ -57,7 +57,7 @@ def test_the_asset_is_listed_as_package_data():
     assert "datasets/motion/assets/*.npz" in text
 
 
-@pytest.mark.parametrize("damage", ["missing", "not a zip", "wrong shape"])
+@pytest.mark.parametrize("damage", ["missing", "not a zip", "wrong shape", "meta a list"])
 def test_a_missing_or_damaged_asset_says_how_to_rebuild_it(tmp_path, monkeypatch, damage):
     path = tmp_path / "cmu_motion.npz"
     if damage == "not a zip":
@@ -66,6 +66,8 @@ def test_a_missing_or_damaged_asset_says_how_to_rebuild_it(tmp_path, monkeypatch
         arrays = {k: np.zeros((5, 50), np.float32) for k in ("S1_walking",)}
         arrays["meta"] = np.array('{"asset_version": 1}')
         cmu_asset.save(arrays, path)
+    elif damage == "meta a list":
+        cmu_asset.save({"meta": np.array("[1, 2]")}, path)
     monkeypatch.setattr(cmu_asset, "asset_path", lambda: path)
     error = FileNotFoundError if damage == "missing" else ValueError
     with pytest.raises(error, match=r"python -m mocap_gym\.datasets\.motion\.cmu_asset"):

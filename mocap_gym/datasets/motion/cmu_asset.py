@@ -159,7 +159,7 @@ def _load(path: str) -> dict[str, np.ndarray]:
             raise ValueError(f"asset version {meta.get('asset_version')}, expected {ASSET_VERSION}")
     except _OtherClips:
         raise
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as e:
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, zipfile.BadZipFile) as e:
         raise ValueError(
             f"{p}: the built-in motion asset is damaged ({type(e).__name__}: {e}); rebuild it "
             f"with `{REBUILD}`"
