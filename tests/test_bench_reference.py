@@ -203,12 +203,22 @@ def test_tracking_shown_by_hand(tmp_path: Path) -> None:
     assert walk["optimum_error_mm"] == pytest.approx(5.0)  # the frames searched only
     assert wave["best"] == "b" and wave["best_over_hold"] == pytest.approx(10.0 / 12.0)
     assert wave["verdict"] == "beaten, not halved"
-    assert wave["optimum_over_hold"] == pytest.approx(8.0 / 12.0)
+    # the optimum against holding still on the frame it was searched on (frame 0: 10 mm)
+    assert wave["optimum_over_hold"] == pytest.approx(8.0 / 10.0)
+    assert walk["optimum_over_hold"] == pytest.approx(5.0 / 100.0)
     md = "\n".join(tracking_shown_section(frames, refs, tmp_path))
     assert "**walk (39 DOF, 500 evaluations): shows tracking**" in md
     assert "**wave (39 DOF, 500 evaluations): every tracker's error is above half" in md
     assert "no search can be expected to halve" in md
     assert "under `fair`" not in md  # one protocol: not named
+    assert "model's reach" not in md  # the layout reaches the truth exactly
+    far = refs.assign(truth_error_mm=np.where(refs["sequence"] == "wave", 3.0, 0.0))
+    md = "\n".join(tracking_shown_section(frames, far, tmp_path))
+    assert "The 39-DOF model's reach is itself 3.0 mm off (0.25 of holding still)" in md
+    assert md.count("model's reach is itself") == 1  # walk shows tracking: no diagnosis
+    assert tracking_shown_table(frames, far).set_index("sequence").loc[
+        "wave", "truth_over_hold"
+    ] == pytest.approx(3.0 / 12.0)
     worse = frames.assign(error_mm=frames["error_mm"] + 10.0)
     again = tracking_shown_table(worse, refs).set_index("sequence")
     assert again.loc["wave", "verdict"] == "not beaten"
@@ -250,14 +260,15 @@ def test_reference_table_per_protocol_and_optimum(toy) -> None:
 
     skinned = fair.replace(name="fair-skinned", geometry="skinned").to_dict()
     wider = fair.replace(name="fair-wide", rotation_radius=0.8).to_dict()
+    xor = fair.replace(name="fair-xor", fitness="xor").to_dict()
     grid = Grid(
-        name="pp", protocols=["fair", skinned, wider], algorithms=["random"], layouts=["51"],
+        name="pp", protocols=["fair", skinned, wider, xor], algorithms=["random"], layouts=["51"],
         budgets=[10], sequences=["toyref"], seeds=1,
     )  # fmt: skip
     refs = reference_table(grid.runs(), optimum_frames=2)  # 4 frames: every 2nd
     assert list(refs.columns) == list(REFERENCE_COLUMNS)
     by = {p: r.sort_values("frame") for p, r in refs.groupby("protocol")}
-    assert sorted(by) == ["fair", "fair-skinned", "fair-wide"]
+    assert sorted(by) == ["fair", "fair-skinned", "fair-wide", "fair-xor"]
     # the masks are the rigid model's own silhouettes: exact for `parts`, not for `skinned`
     np.testing.assert_allclose(by["fair"]["truth_fitness"], 0.0, atol=1e-12)
     assert (by["fair-skinned"]["truth_fitness"] > 0.01).all()
@@ -267,7 +278,8 @@ def test_reference_table_per_protocol_and_optimum(toy) -> None:
         by["fair"][cols].reset_index(drop=True), by["fair-wide"][cols].reset_index(drop=True)
     )
     np.testing.assert_allclose(by["fair"]["hold_error_mm"], by["fair-skinned"]["hold_error_mm"])
-    # the optimum on every 2nd frame (0 and 2), NaN elsewhere; at the exact masks: the truth
+    # the optimum on every 2nd frame (0 and 2), NaN elsewhere, scored by each protocol's own
+    # fitness as the truth is (xor too); at the exact masks: the truth
     for r in by.values():
         searched = r["optimum_error_mm"].notna().to_numpy()
         assert searched.tolist() == [True, False, True, False]
@@ -275,3 +287,40 @@ def test_reference_table_per_protocol_and_optimum(toy) -> None:
     np.testing.assert_allclose(by["fair"]["optimum_error_mm"].dropna(), 0.0, atol=1e-9)
     none = reference_table(grid.runs()[:1], optimum_frames=None)
     assert none["optimum_error_mm"].isna().all()
+
+
+def test_reference_floors_read_the_optimum_against_the_truth_on_the_same_frames(tmp_path):
+    """The optimum is searched on some frames only: its fitness is compared with the truth's
+    (and its error with holding still's) on those frames, not with means over all frames."""
+    from mocap_gym.bench.report_references import reference_section
+
+    frames, refs = _shown_case()
+    # the truth fits frame 0 (searched) better than frame 1 (not searched)
+    refs = refs.assign(truth_fitness=np.where(refs["frame"] == 0, 0.06, 0.2))
+    reference_section(frames, refs, tmp_path)
+    floors = pd.read_csv(tmp_path / "reference_floors.csv").set_index("sequence")
+    for seq in ("walk", "wave"):
+        r = floors.loc[seq]
+        assert r["truth_fitness"] == pytest.approx(0.13)  # all frames
+        assert r["optimum_frames"] == 1
+        assert r["optimum_truth_fitness"] == pytest.approx(0.06)  # frame 0 only
+        assert r["optimum_fitness"] <= r["optimum_truth_fitness"]
+    assert floors.loc["walk", "optimum_hold_error_mm"] == pytest.approx(100.0)
+    assert floors.loc["wave", "optimum_hold_error_mm"] == pytest.approx(10.0)
+
+
+def test_reference_table_on_several_processes_is_the_same(tmp_path: Path) -> None:
+    """``workers`` > 1 computes the floors on a process pool: the same table as one process."""
+    from mocap_gym.datasets.formats.disk import save_sequence
+
+    folder = save_sequence(make_toy_sequence(n_frames=3, size=(96, 72), seed=5), tmp_path / "toy")
+    grid = Grid(
+        name="par", algorithms=["random"], layouts=["51", "28"], budgets=[10],
+        sequences=[str(folder)], seeds=1,
+    )  # fmt: skip
+    one = reference_table(grid.runs(), optimum_frames=2)
+    two = reference_table(grid.runs(), optimum_frames=2, workers=2)
+    pd.testing.assert_frame_equal(one, two)
+    assert one["optimum_error_mm"].notna().sum() == 2 * 2
+    with pytest.raises(ValueError, match="workers"):
+        reference_table(grid.runs(), workers=0)

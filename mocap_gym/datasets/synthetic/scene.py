@@ -259,4 +259,3 @@ def make_scene(seed: int = 0) -> Scene:
         wall_tile_mm=4000.0,
         clutter=tuple(clutter),
     )
-
