@@ -1,7 +1,7 @@
 """Pinned tracks: the paper's 8 algorithms under ``paper`` and ``fair`` give the same numbers.
 
-Each case tracks frames 0-2 of ``builtin-small/S1_walking`` (39 DOF, 300 evaluations a frame,
-seed 7) and compares the per-frame ``error_mm`` (eq. 20) and ``fitness`` of the estimate with
+Each case tracks frames 0-2 of ``builtin-v3-small/S1_walking`` (suite version 3, frozen under
+its versioned name; 39 DOF, 300 evaluations a frame, seed 7) and compares the per-frame ``error_mm`` (eq. 20) and ``fitness`` of the estimate with
 the values recorded on commit 30e69b0, before the tracking loop and the fitness kernel were
 made faster (docs/performance.md). The values are stored as ``float.hex`` strings.
 
@@ -121,7 +121,7 @@ PINNED = [
 
 @pytest.fixture(scope="module")
 def walking():
-    return get_sequence("builtin-small/S1_walking")
+    return get_sequence("builtin-v3-small/S1_walking")
 
 
 @pytest.mark.parametrize(("protocol", "algorithm", "error_mm", "fitness"), PINNED)
