@@ -1,9 +1,10 @@
 """Pinned tracks: the paper's 8 algorithms under ``paper`` and ``fair`` give the same numbers.
 
 Each case tracks frames 0-2 of ``builtin-v3-small/S1_walking`` (suite version 3, frozen under
-its versioned name; 39 DOF, 300 evaluations a frame, seed 7) and compares the per-frame ``error_mm`` (eq. 20) and ``fitness`` of the estimate with
-the values recorded on commit 30e69b0, before the tracking loop and the fitness kernel were
-made faster (docs/performance.md). The values are stored as ``float.hex`` strings.
+its versioned name; 39 DOF, 300 evaluations a frame, seed 7) and compares the per-frame
+``error_mm`` (eq. 20) and ``fitness`` of the estimate with the values recorded on commit
+30e69b0, before the tracking loop and the fitness kernel were made faster
+(docs/performance.md). The values are stored as ``float.hex`` strings.
 
 The fitness is computed from integer pixel counts and must match exactly: one pixel's
 difference, or any change in the numbers an optimizer is fed (the order or number of random
