@@ -1,11 +1,12 @@
 """``python -m mocap_gym.bench perf``: evaluations per second of the whole fitness, per backend.
 
 What is timed is the path the environment takes for one batch of candidates
-(:class:`mocap_gym.envs.problem.FrameProblem`): the renderer's
-:meth:`~mocap_gym.rendering.base.SilhouetteRenderer.counts` (validation, forward kinematics,
-posing or skinning, projection, rasterisation and reduction to ``|M|``, ``|M ∧ F|``) followed by
-:func:`mocap_gym.fitness.fitness_from_counts` (the paper's eq. 4–5) and the mean over cameras,
-for a batch of candidate poses against one frame's foreground, on **one core** (numba and BLAS
+(:meth:`mocap_gym.problem.frame.SequenceProblem.score`): the renderer's
+:meth:`~mocap_gym.rendering.base.SilhouetteRenderer.fitness`, i.e. its counts (validation,
+forward kinematics, posing or skinning, projection, rasterisation and reduction to ``|M|``,
+``|M ∧ F|``) followed by the paper's eq. 4–5 and the mean over cameras (the fast backend does
+both in one compiled call; the others use :func:`mocap_gym.fitness.fitness_from_counts`), for a
+batch of candidate poses against one frame's foreground, on **one core** (numba and BLAS
 limited to one thread). Grid: backends × geometries × image sizes (640×480, 320×240) × batch
 sizes (1, 64), the default 4-camera rig. The fast backend is measured with both of its
 geometries (``parts``, the rigid hulls, and ``skinned``, the decimated skinned mesh), in the
@@ -144,11 +145,9 @@ def _make(backend: str, geometry: str, rig, body):
 
 
 def env_fitness(renderer, poses: np.ndarray, fg) -> np.ndarray:
-    """The fitness (N,) as the environment computes it: counts, then eq. 4–5, mean over cameras."""
-    from mocap_gym.fitness.silhouette import fitness_from_counts
-
-    c = renderer.counts(poses, fg)
-    return fitness_from_counts(c[..., 0], c[..., 1], fg.area).mean(axis=1)
+    """The fitness (N,) as the environment computes it (``SequenceProblem.score``): the
+    renderer's ``fitness``, i.e. its counts, then eq. 4–5 and the mean over cameras."""
+    return renderer.fitness(poses, fg)
 
 
 def run_perf(
@@ -343,7 +342,7 @@ def cmd_perf(args: argparse.Namespace) -> int:
         backends, repeats=args.repeats, quick=args.quick, seed=args.seed, pieces=not args.no_pieces
     )
     print(
-        f"mocap_gym perf: the env's fitness path (renderer counts + fitness_from_counts), "
+        f"mocap_gym perf: the env's fitness path (the renderer's fitness: counts + eq. 4-5), "
         f"one core; "
         f"{platform.processor() or platform.machine()}, python {platform.python_version()}, "
         f"numpy {np.__version__}"

@@ -9,8 +9,8 @@ the scale.
 
 :class:`SequenceProblem` bundles what stays the same over a sequence (rig at the working
 resolution, renderer, model body, layout, fitness), so a problem per frame is cheap to make.
-One evaluation: :meth:`FrameProblem.evaluate` → the renderer's ``counts`` →
-:func:`mocap_gym.fitness.score_counts`.
+One evaluation: :meth:`FrameProblem.evaluate` → the renderer's ``fitness`` (its ``counts``,
+then eq. 4–5 as in :func:`score_counts`).
 """
 
 from __future__ import annotations
@@ -162,8 +162,13 @@ class SequenceProblem:
         )
 
     def score(self, full: np.ndarray, fg: Foreground) -> np.ndarray:
-        """Fitness (N,) of full poses (N, 51) against ``fg``, outside any budget."""
-        return score_counts(self.renderer.counts(full, fg), fg, self.fitness_kind)
+        """Fitness (N,) of full poses (N, 51) against ``fg``, outside any budget.
+
+        The renderer's :meth:`~mocap_gym.rendering.base.SilhouetteRenderer.fitness`: the values
+        of :func:`score_counts` of its counts (the fast backend computes eq. 4–5 in the same
+        compiled call as the counts).
+        """
+        return self.renderer.fitness(full, fg, self.fitness_kind)
 
     def errors_mm(self, full_poses: np.ndarray, t: int) -> np.ndarray:
         """Eq. 20 for a batch: (N,) mean marker distance (mm) of full poses (N, 51) in frame t.

@@ -376,6 +376,43 @@ def _reduce_rows(bs, bc, nj, row0, row1, prefix_v):
 
 
 @njit(cache=True, nogil=True)
+def _all_finite(poses):
+    """True when every value of ``poses`` (N, D) is finite."""
+    for n in range(poses.shape[0]):
+        for i in range(poses.shape[1]):
+            if not np.isfinite(poses[n, i]):
+                return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def silhouette_fitness(counts, fg_area, fit, per_cam):
+    """Eq. 4 per camera into ``per_cam`` (N, V) and eq. 5 into ``fit`` (N,), from counts (N, V, 2).
+
+    The same float operations, in the same order, as
+    ``mocap_gym.fitness.fitness_from_counts(counts[..., 0], counts[..., 1], fg_area).mean(axis=1)``,
+    so the values are bit-identical: ``(m - o) / (2 m) + (f - o) / (2 f)`` in float64, a term
+    with a zero denominator 1/2 or 0 (:mod:`mocap_gym.fitness.silhouette`), and numpy's mean over
+    fewer than 8 cameras, ``(((0 + f_0) + f_1) + ...) / V``. With 8 cameras or more numpy sums
+    pairwise: ``fit`` is then left alone and the caller takes ``per_cam.mean(axis=1)``.
+    """
+    nv = counts.shape[1]
+    for i in range(counts.shape[0]):
+        acc = 0.0
+        for v in range(nv):
+            m = float(counts[i, v, 0])
+            o = float(counts[i, v, 1])
+            f = float(fg_area[v])
+            t1 = (0.0 if f == 0.0 else 0.5) if m == 0.0 else (m - o) / (2.0 * m)
+            t2 = (0.0 if m == 0.0 else 0.5) if f == 0.0 else (f - o) / (2.0 * f)
+            pc = t1 + t2
+            per_cam[i, v] = pc
+            acc += pc
+        if nv < 8:
+            fit[i] = acc / nv
+
+
+@njit(cache=True, nogil=True)
 def _scratch(nj, height, max_p, max_f, max_e):
     """Scratch buffers of one worker (allocated once per batch)."""
     return (
@@ -402,17 +439,21 @@ def parts_kernel(
     R, T, fc, cc, alpha, kc, width, height, near,
     points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
     he_origin, he_dest, he_rot, he_tface, vert_he, start_cache, max_p, max_f, max_e,
-    prefix, out, masks, paint, upto,
+    prefix, out, masks, paint, upto, fg_area, fit, per_cam,
 ):  # fmt: skip
     """out (N, V, 2) int64 <- |M|, |M ∧ F| of poses (N, 51) against prefix (V, H, W + 1).
 
     With ``paint`` the spans are also drawn into ``masks`` (N, V, H, W) bool, zeroed by the
     caller (any 4-d bool array when not painting). ``upto`` < 4 stops after a stage (1 FK,
     2 + posing and contour projection, 3 + edge scan conversion) for timing; ``out`` is then
-    zero.
+    zero. With ``fit`` of length N, also the fitness (:func:`silhouette_fitness` of ``out``
+    against ``fg_area`` (V,), per camera into ``per_cam`` (N, V)). Returns False, having done
+    nothing, when a pose is not finite (the caller then raises).
     """
     nj = frames.shape[0]
     nv = R.shape[0]
+    if not _all_finite(poses):
+        return False
     (rot, pos, m, loc, A, b, t, front, cidx, pu, pv, xlr, bs, bc) = _scratch(
         nj, height, max_p, max_f, max_e
     )
@@ -442,3 +483,6 @@ def parts_kernel(
             area, overlap = _reduce_rows(bs, bc, nj, row0, row1, prefix[v])
             out[n, v, 0] = area
             out[n, v, 1] = overlap
+    if fit.shape[0] == poses.shape[0]:
+        silhouette_fitness(out, fg_area, fit, per_cam)
+    return True

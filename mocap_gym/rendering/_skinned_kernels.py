@@ -33,7 +33,7 @@ from numba import njit
 from numba.cpython.unsafe.numbers import trailing_zeros
 
 from mocap_gym.body._kernels import _fk, _skin
-from mocap_gym.rendering._fast_kernels import _project
+from mocap_gym.rendering._fast_kernels import _all_finite, _project, silhouette_fitness
 
 #: ``upto`` stages of :func:`skinned_kernel`, for the benchmark's breakdown (as for ``parts``).
 #: (1 FK + skinning + face planes, 2 + facing, 3 + projection, contour, scan and sweep,
@@ -150,7 +150,9 @@ def _camera_spans(
         edir[i] = 1 if vb > va else -1
     rmin = height
     rmax = -1
-    wmax = width + 1.0
+    # crossings right of the image go to column W, the last of ``diff``'s W + 1 (a stretch
+    # ends at min(c, W) anyway); W + 1 would be the next row's column 0
+    wmax = float(width)
     for i in range(nc):
         r0 = er0[i]
         r1 = er1[i]
@@ -201,7 +203,7 @@ def _camera_spans(
 @njit(cache=True, nogil=True)
 def skinned_kernel(
     poses, frames, offsets, parents, rest, R, T, fc, cc, alpha, kc, centres, width, height, near,
-    verts, w_index, w_value, faces, edges, prefix, out, masks, paint, upto,
+    verts, w_index, w_value, faces, edges, prefix, out, masks, paint, upto, fg_area, fit, per_cam,
 ):  # fmt: skip
     """out (N, V, 2) int64 <- |M|, |M ∧ F| of poses (N, 51); with ``paint`` also masks.
 
@@ -211,8 +213,11 @@ def skinned_kernel(
     ``fg`` (V, H, W) uint8 foreground (zeros when only painting); ``masks`` (N, V, H, W) bool,
     zeroed by the caller (any 4-d array when not painting). ``upto`` < 4 stops after a stage
     (1 FK + skinning, 2 + facing, 3 + projection, contour scan and sweep) for timing; ``out``
-    is then zero.
+    is then zero. ``fg_area``, ``fit``, ``per_cam`` and the return value: as for
+    :func:`mocap_gym.rendering._fast_kernels.parts_kernel`.
     """
+    if not _all_finite(poses):
+        return False
     nj = frames.shape[0]
     nv = R.shape[0]
     n_pts = verts.shape[0]
@@ -252,3 +257,6 @@ def skinned_kernel(
             if upto >= 4:
                 out[n, v, 0] = area
                 out[n, v, 1] = overlap
+    if fit.shape[0] == poses.shape[0]:
+        silhouette_fitness(out, fg_area, fit, per_cam)
+    return True

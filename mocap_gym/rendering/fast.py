@@ -92,6 +92,13 @@ def mesh_edges(faces: np.ndarray) -> np.ndarray:
     return np.stack([a[one], b[one], face[one], face[twin[one]]], axis=1)
 
 
+#: placeholders of the kernels' optional outputs (no masks painted, no fitness computed)
+_NO_MASKS = np.zeros((1, 1, 1, 1), dtype=np.bool_)
+_NO_AREA = np.zeros(1, dtype=np.int64)
+_NO_FIT = np.zeros(0)
+_NO_PER_CAM = np.zeros((0, 1))
+
+
 class FastRenderer(SilhouetteRenderer):
     """Fast CPU renderer of the tracking model, ``"parts"`` or ``"skinned"``; see the module docstring."""
 
@@ -180,16 +187,32 @@ class FastRenderer(SilhouetteRenderer):
             )
 
     # ------------------------------------------------------------------ interface
-    def _kernel(self, poses, prefix, out, masks, paint: bool, upto: int) -> None:
-        """One compiled call: counts into ``out``, and with ``paint`` masks into ``masks``."""
+    def _kernel(
+        self,
+        poses,
+        prefix,
+        out,
+        masks,
+        paint: bool,
+        upto: int,
+        fg_area=None,
+        fit=None,
+        per_cam=None,
+    ) -> bool:
+        """One compiled call: counts into ``out``, with ``paint`` masks into ``masks``, and with
+        ``fit`` (N,) the fitness of the counts against ``fg_area`` (per camera into ``per_cam``).
+        False when a pose was not finite (nothing computed)."""
+        if fit is None:
+            fg_area, fit, per_cam = _NO_AREA, _NO_FIT, _NO_PER_CAM
         if self.geometry == "skinned":
-            SK.skinned_kernel(
+            return SK.skinned_kernel(
                 poses, self._frames, self._offsets, self._parents, self._rest, *self._cam,
                 self._centres, self.width, self.height, self.near, *self._mesh, prefix, out,
-                masks, paint, upto,
+                masks, paint, upto, fg_area, fit, per_cam,
             )  # fmt: skip
-        else:
-            K.parts_kernel(*self._args(poses), prefix, out, masks, paint, upto)
+        return K.parts_kernel(
+            *self._args(poses), prefix, out, masks, paint, upto, fg_area, fit, per_cam
+        )
 
     def render(self, full_poses: np.ndarray) -> np.ndarray:
         """Silhouettes (N, V, H, W) bool of full poses (N, 51) (mm, radians)."""
@@ -209,8 +232,41 @@ class FastRenderer(SilhouetteRenderer):
         poses = check_full_poses(full_poses)
         self._check_fg(fg)
         out = np.empty((len(poses), self.image_shape[0], 2), dtype=np.int64)
-        self._kernel(poses, fg.row_prefix, out, np.zeros((1, 1, 1, 1), bool), False, _upto)
+        self._kernel(poses, fg.row_prefix, out, _NO_MASKS, False, _upto)
         return out
+
+    def fitness(
+        self, full_poses: np.ndarray, fg: Foreground, kind: str = "silhouette"
+    ) -> np.ndarray:
+        """The fitness (N,) of full poses (N, 51) against ``fg``: :meth:`counts`, then eq. 4–5.
+
+        For ``kind="silhouette"`` eq. 4 and the mean over cameras (eq. 5) are computed in the
+        same compiled call as the counts
+        (:func:`mocap_gym.rendering._fast_kernels.silhouette_fitness`), with the float operations
+        of :func:`mocap_gym.fitness.fitness_from_counts` and numpy's mean, so the values are
+        identical to the base class's; the poses' finiteness is checked there as well. This is
+        the path :meth:`mocap_gym.problem.frame.SequenceProblem.score` takes.
+        """
+        if kind != "silhouette":
+            return super().fitness(full_poses, fg, kind)
+        poses = full_poses
+        if not (
+            type(poses) is np.ndarray
+            and poses.dtype == np.float64
+            and poses.ndim == 2
+            and poses.shape[1] == 51
+        ):
+            poses = check_full_poses(poses)
+        self._check_fg(fg)
+        n, nv = len(poses), self.image_shape[0]
+        out = np.empty((n, nv, 2), dtype=np.int64)
+        fit = np.empty(n)
+        per_cam = np.empty((n, nv))
+        if not self._kernel(
+            poses, fg.row_prefix, out, _NO_MASKS, False, K.STAGE_ALL, fg.area, fit, per_cam
+        ):
+            check_full_poses(poses)  # raises: a pose is not finite
+        return fit if nv < 8 else per_cam.mean(axis=1)
 
     def forward(self, full_poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The kernel's FK (N, 16, 3, 3), (N, 16, 3) mm, for tests against the skeleton's."""
