@@ -124,14 +124,15 @@ def _scan_edge(ua, va, ub, vb, xlr, height):
     return r0, r1
 
 
-@njit(cache=True, nogil=True)
-def _project_scan_loop(M, points, p0, loop, nc, pu, pv, xlr, height, upto):
-    """Project the contour loop's vertices ``loop[:nc]`` (part-local) and scan its edges.
+@njit(cache=True, nogil=True, inline="always")
+def _project_scan_loop(M, points, loop, nc, pu, pv, xlr, height, upto):
+    """Project the contour loop's vertices ``loop[:nc]`` (indices into ``points``) and scan its
+    edges.
 
     Returns the rows written (r0 > r1: none); with ``upto < 3`` only projects.
     """
     for i in range(nc):
-        q = p0 + loop[i]
+        q = loop[i]
         pu[i], pv[i] = _project(M, points[q, 0], points[q, 1], points[q, 2])
     pr0 = height
     pr1 = -1
@@ -151,11 +152,84 @@ def _project_scan_loop(M, points, p0, loop, nc, pu, pv, xlr, height, upto):
     return pr0, pr1
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _contour_loop(
+    M, points, front, he_next, he_org, he_rot, he_tface, vert_he, start_cache, j, n_pts, cidx
+):  # fmt: skip
+    """The contour loop of part ``j`` in one camera: its vertices into ``cidx`` (in order, indices
+    into ``points``); returns ``(ok, n)``, ok False when no simple loop was found.
+
+    ``M`` as for :func:`_project`; ``front`` (F,) 1 for a front-facing face (every part's);
+    half-edge tables as in :class:`mocap_gym.rendering.fast.FastRenderer` (global indices, uint32
+    so that indexing needs no negative-index wrap-around).
+
+    Start: the vertex extreme along the image x axis (max X/Z) is on the contour. Found by hill
+    climbing on the hull's vertex graph from the last extreme of this part and camera
+    (``start_cache[j]``; a linear-fractional function on a convex polytope in front of the
+    camera has no local maxima but the global one), so usually in a few steps. Then the walk:
+    half-edges with a front face and a back twin face, in the front faces' winding; around each
+    contour vertex rotate to the next one.
+    """
+    best = start_cache[j]
+    bx = M[0] * points[best, 0] + M[1] * points[best, 1] + M[2] * points[best, 2] + M[9]
+    bz = M[6] * points[best, 0] + M[7] * points[best, 1] + M[8] * points[best, 2] + M[11]
+    for _ in range(n_pts):
+        cand = best
+        g0 = vert_he[best]
+        g = g0
+        for _ in range(256):
+            nb = he_org[he_next[g]]
+            X = M[0] * points[nb, 0] + M[1] * points[nb, 1] + M[2] * points[nb, 2] + M[9]
+            Z = M[6] * points[nb, 0] + M[7] * points[nb, 1] + M[8] * points[nb, 2] + M[11]
+            if X * bz > bx * Z:
+                cand = nb
+                bx = X
+                bz = Z
+            g = he_rot[g]
+            if g == g0:
+                break
+        if cand == best:
+            break
+        best = cand
+    start_cache[j] = best
+    g0 = vert_he[best]
+    h = g0
+    found = False
+    for _ in range(256):
+        if front[h // np.uint32(3)] and not front[he_tface[h]]:
+            found = True
+            break
+        h = he_rot[h]
+        if h == g0:
+            break
+    if not found:
+        return False, 0
+    cidx[0] = best
+    nc = 1
+    for _ in range(2 * n_pts):
+        g = he_next[h]  # leaves the end point of h, in the same (front) face
+        nb = he_org[g]
+        if nb == best:
+            return True, nc
+        cidx[nc] = nb
+        nc += 1
+        found = False
+        for _ in range(256):
+            if not front[he_tface[g]]:
+                found = True
+                break
+            g = he_rot[g]
+        if not found:
+            return False, nc
+        h = g
+    return False, nc
+
+
 @njit(cache=True, nogil=True)
 def _camera_buckets(
     rot, pos, rest, Rv, Tv, fc, cc, alpha, kc, width, height, near,
     points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
-    he_origin, he_dest, he_rot, he_tface, vert_he, start_cache,
+    he_next, he_org, he_rot, he_tface, vert_he, start_cache,
     A, b, t, front, cidx, pu, pv, xlr, bs, bc, upto,
 ):  # fmt: skip
     """Spans of every part of one candidate in one camera, bucketed per row.
@@ -204,7 +278,6 @@ def _camera_buckets(
         c1 = -(A[0, 1] * t[0] + A[1, 1] * t[1] + A[2, 1] * t[2])
         c2 = -(A[0, 2] * t[0] + A[1, 2] * t[1] + A[2, 2] * t[2])
         f0 = face_start[j]
-        h0 = 3 * f0
         M = (
             A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2], A[2, 0], A[2, 1], A[2, 2],
             t[0], t[1], t[2], fc[0], fc[1], cc[0], cc[1], alpha, kc[0], kc[1], kc[2], kc[3], kc[4],
@@ -215,78 +288,17 @@ def _camera_buckets(
         ay = pny[f0 : f0 + nf]
         az = pnz[f0 : f0 + nf]
         ad = pd[f0 : f0 + nf]
-        for qf in range(nf):  # signed distance of c above each face (> 0: front-facing)
-            front[qf] = ax[qf] * c0 + ay[qf] * c1 + az[qf] * c2 - ad[qf]
+        fr = front[f0 : f0 + nf]
+        for qf in range(nf):  # 1: c above the face's plane (front-facing)
+            fr[qf] = ax[qf] * c0 + ay[qf] * c1 + az[qf] * c2 - ad[qf] > 0.0
         pr0 = height
         pr1 = -1
-        # start: the vertex extreme along the image x axis (max X/Z) is on the contour. Found by
-        # hill climbing on the hull's vertex graph from the last extreme of this part and camera
-        # (a linear-fractional function on a convex polytope in front of the camera has no local
-        # maxima but the global one), so usually in a few steps.
-        best = start_cache[j]
-        q = p0 + best
-        bx = M[0] * points[q, 0] + M[1] * points[q, 1] + M[2] * points[q, 2] + M[9]
-        bz = M[6] * points[q, 0] + M[7] * points[q, 1] + M[8] * points[q, 2] + M[11]
-        n_pts = point_start[j + 1] - p0
-        for _ in range(n_pts):
-            cand = -1
-            g0 = vert_he[p0 + best]
-            g = g0
-            for _ in range(256):
-                nb = he_dest[h0 + g]
-                q = p0 + nb
-                X = M[0] * points[q, 0] + M[1] * points[q, 1] + M[2] * points[q, 2] + M[9]
-                Z = M[6] * points[q, 0] + M[7] * points[q, 1] + M[8] * points[q, 2] + M[11]
-                if X * bz > bx * Z:
-                    cand = nb
-                    bx = X
-                    bz = Z
-                g = he_rot[h0 + g]
-                if g == g0:
-                    break
-            if cand < 0:
-                break
-            best = cand
-        start_cache[j] = best
-        # walk the contour: half-edges h with a front face and a back twin face, in the front
-        # faces' winding; around each contour vertex rotate to the next one
-        ok = False
-        hs = -1
-        g0 = vert_he[p0 + best]
-        h = g0
-        for _ in range(256):
-            if front[h // 3] > 0.0 and not front[he_tface[h0 + h]] > 0.0:
-                hs = h
-                break
-            h = he_rot[h0 + h]
-            if h == g0:
-                break
-        nc = 0
-        if hs >= 0:
-            # the loop's vertices, in order, into cidx; projected and scanned afterwards
-            start = best
-            cidx[0] = start
-            nc = 1
-            h = hs
-            for _ in range(2 * n_pts):
-                g = _next_he(h)  # leaves the end point of h, in the same (front) face
-                nb = he_origin[h0 + g]
-                if nb == start:
-                    ok = True
-                    break
-                cidx[nc] = nb
-                nc += 1
-                found = False
-                for _ in range(256):
-                    if not front[he_tface[h0 + g]] > 0.0:
-                        found = True
-                        break
-                    g = he_rot[h0 + g]
-                if not found:
-                    break
-                h = g
+        ok, nc = _contour_loop(
+            M, points, front, he_next, he_org, he_rot, he_tface, vert_he, start_cache, j,
+            point_start[j + 1] - p0, cidx,
+        )  # fmt: skip
         if ok:
-            pr0, pr1 = _project_scan_loop(M, points, p0, cidx, nc, pu, pv, xlr, height, upto)
+            pr0, pr1 = _project_scan_loop(M, points, cidx, nc, pu, pv, xlr, height, upto)
         if not ok:
             # degenerate geometry (no simple contour loop found): clear what the walk wrote
             # and scan every contour edge on its own
@@ -296,13 +308,12 @@ def _camera_buckets(
             pr1 = -1
             k = 0
             for e in range(edge_start[j], edge_start[j + 1]):
-                ff = front[edges[e, 2]] > 0.0
                 cidx[k] = e
-                k += ff != (front[edges[e, 3]] > 0.0)
+                k += front[f0 + edges[e, 2]] != front[f0 + edges[e, 3]]
             for i in range(k):
                 e = cidx[i]
                 ia, ib = edges[e, 0], edges[e, 1]
-                if not front[edges[e, 2]] > 0.0:
+                if not front[f0 + edges[e, 2]]:
                     ia, ib = ib, ia
                 q = p0 + ia
                 ua, va = _project(M, points[q, 0], points[q, 1], points[q, 2])
@@ -413,7 +424,7 @@ def silhouette_fitness(counts, fg_area, fit, per_cam):
 
 
 @njit(cache=True, nogil=True)
-def _scratch(nj, height, max_p, max_f, max_e):
+def _scratch(nj, height, max_p, n_faces, max_e):
     """Scratch buffers of one worker (allocated once per batch)."""
     return (
         np.empty((nj, 3, 3)),  # rot
@@ -423,7 +434,7 @@ def _scratch(nj, height, max_p, max_f, max_e):
         np.empty((3, 3)),  # A
         np.empty(3),  # b
         np.empty(3),  # t
-        np.empty(max_f),  # front: signed distances of the camera centre to the faces
+        np.empty(n_faces, dtype=np.uint8),  # front: 1 for a front-facing face (all parts')
         np.empty(max_e, dtype=np.int64),  # cidx: contour loop / contour edges
         np.empty(max_p + 1),  # pu: projected loop
         np.empty(max_p + 1),  # pv
@@ -438,7 +449,7 @@ def parts_kernel(
     poses, frames, offsets, parents, rest,
     R, T, fc, cc, alpha, kc, width, height, near,
     points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
-    he_origin, he_dest, he_rot, he_tface, vert_he, start_cache, max_p, max_f, max_e,
+    he_next, he_org, he_rot, he_tface, vert_he, start_cache, max_p, max_f, max_e,
     prefix, out, masks, paint, upto, fg_area, fit, per_cam,
 ):  # fmt: skip
     """out (N, V, 2) int64 <- |M|, |M ∧ F| of poses (N, 51) against prefix (V, H, W + 1).
@@ -455,7 +466,7 @@ def parts_kernel(
     if not _all_finite(poses):
         return False
     (rot, pos, m, loc, A, b, t, front, cidx, pu, pv, xlr, bs, bc) = _scratch(
-        nj, height, max_p, max_f, max_e
+        nj, height, max_p, pnx.shape[0], max_e
     )
     for n in range(poses.shape[0]):
         _fk(poses[n], frames, offsets, parents, rot, pos, m, loc)
@@ -467,7 +478,7 @@ def parts_kernel(
             row0, row1 = _camera_buckets(
                 rot, pos, rest, R[v], T[v], fc[v], cc[v], alpha[v], kc[v], width, height, near,
                 points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
-                he_origin, he_dest, he_rot, he_tface, vert_he, start_cache[v],
+                he_next, he_org, he_rot, he_tface, vert_he, start_cache[v],
                 A, b, t, front, cidx, pu, pv, xlr, bs, bc, upto,
             )  # fmt: skip
             if upto < 4:

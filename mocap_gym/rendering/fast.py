@@ -151,22 +151,31 @@ class FastRenderer(SilhouetteRenderer):
             )  # fmt: skip
             self._centres = np.ascontiguousarray(rig.centers, dtype=np.float64)
             return
-        # planes as separate contiguous arrays (vectorised side tests); half-edge helpers:
-        # destination, rotation about the origin (next of twin) and the twin's face
+        # planes as separate contiguous arrays (vectorised side tests); half-edge tables with
+        # global indices (half-edge 3 f + c of face f runs from corner c to corner c + 1), as
+        # uint32 so that the compiled walk indexes without negative-index wrap-around: the next
+        # half-edge in the same face, the origin vertex, the rotation about the origin (next of
+        # twin), the twin's face, and one half-edge leaving each vertex
         pl = [np.ascontiguousarray(h.planes[:, i]) for i in range(4)]
+        he_part = np.repeat(np.arange(h.n_parts), 3 * np.diff(h.face_start))
+        h0 = 3 * h.face_start[he_part]  # the part's first half-edge
         he = np.arange(len(h.he_twin))
         nxt = he - he % 3 + (he % 3 + 1) % 3
-        twin = h.he_twin.astype(np.int64)  # part-local; a part's half-edges start at 3 f0
-        he_dest = h.he_origin[nxt]
-        tw_next = twin - twin % 3 + (twin % 3 + 1) % 3
-        he_rot = tw_next.astype(np.int32)
-        he_tface = (twin // 3).astype(np.int32)
-        #: per camera and part, the last start vertex of the contour walk: a cache only (any
-        #: valid vertex gives the same result), so concurrent calls from threads stay correct
-        self._start_cache = np.zeros((n_cams, len(h.point_start) - 1), dtype=np.int64)
+        twin = h0 + h.he_twin.astype(np.int64)
+        u32 = np.uint32
+        he_next = nxt.astype(u32)
+        he_org = (h.point_start[he_part] + h.he_origin).astype(u32)
+        he_rot = (twin - twin % 3 + (twin % 3 + 1) % 3).astype(u32)
+        he_tface = (twin // 3).astype(u32)
+        v_part = np.repeat(np.arange(h.n_parts), np.diff(h.point_start))
+        vert_he = (3 * h.face_start[v_part] + h.vert_he).astype(u32)
+        #: per camera and part, the last start vertex of the contour walk (a global vertex
+        #: index): a cache only (any valid vertex gives the same result), so concurrent calls
+        #: from threads stay correct
+        self._start_cache = np.tile(h.point_start[:-1].astype(u32), (n_cams, 1))
         self._geom = (
             h.points, h.point_start, *pl, h.face_start, h.edges, h.edge_start, h.spheres,
-            h.he_origin, he_dest.astype(np.int32), he_rot, he_tface, h.vert_he, self._start_cache,
+            he_next, he_org, he_rot, he_tface, vert_he, self._start_cache,
             self._max_p, self._max_f, self._max_e,
         )  # fmt: skip
 
