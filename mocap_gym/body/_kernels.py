@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _fk(pose, frames, offsets, parents, rot, pos, m, loc):
     """Forward kinematics of one pose (51,) into rot (J, 3, 3), pos (J, 3); m, loc scratch (3, 3)."""
     nj = frames.shape[0]

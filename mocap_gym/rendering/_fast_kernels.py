@@ -154,7 +154,7 @@ def _project_scan_loop(M, points, loop, nc, pu, pv, xlr, height, upto):
 
 @njit(cache=True, nogil=True, inline="always")
 def _contour_loop(
-    M, points, front, he_next, he_org, he_rot, he_tface, vert_he, start_cache, j, n_pts, cidx
+    M, points, front, he_next, he_org, he_rot, he_tface, vert_he, start_cache, v, j, n_pts, cidx
 ):  # fmt: skip
     """The contour loop of part ``j`` in one camera: its vertices into ``cidx`` (in order, indices
     into ``points``); returns ``(ok, n)``, ok False when no simple loop was found.
@@ -165,12 +165,12 @@ def _contour_loop(
 
     Start: the vertex extreme along the image x axis (max X/Z) is on the contour. Found by hill
     climbing on the hull's vertex graph from the last extreme of this part and camera
-    (``start_cache[j]``; a linear-fractional function on a convex polytope in front of the
+    (``start_cache[v, j]``, camera ``v``; a linear-fractional function on a convex polytope in front of the
     camera has no local maxima but the global one), so usually in a few steps. Then the walk:
     half-edges with a front face and a back twin face, in the front faces' winding; around each
     contour vertex rotate to the next one.
     """
-    best = start_cache[j]
+    best = start_cache[v, j]
     bx = M[0] * points[best, 0] + M[1] * points[best, 1] + M[2] * points[best, 2] + M[9]
     bz = M[6] * points[best, 0] + M[7] * points[best, 1] + M[8] * points[best, 2] + M[11]
     for _ in range(n_pts):
@@ -191,7 +191,7 @@ def _contour_loop(
         if cand == best:
             break
         best = cand
-    start_cache[j] = best
+    start_cache[v, j] = best
     g0 = vert_he[best]
     h = g0
     found = False
@@ -225,128 +225,7 @@ def _contour_loop(
     return False, nc
 
 
-@njit(cache=True, nogil=True)
-def _camera_buckets(
-    rot, pos, rest, Rv, Tv, fc, cc, alpha, kc, width, height, near,
-    points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
-    he_next, he_org, he_rot, he_tface, vert_he, start_cache,
-    A, b, t, front, cidx, pu, pv, xlr, bs, bc, upto,
-):  # fmt: skip
-    """Spans of every part of one candidate in one camera, bucketed per row.
-
-    Writes ``bs[r * nj + k]`` (span ``k`` of row ``r``, packed ``start << 16 | end``, inclusive
-    columns) and ``bc[r]`` (count) for touched rows and
-    returns ``(row0, row1)``, the touched row range (row0 > row1: none). On entry ``bc`` must be
-    zero and ``xlr`` +inf everywhere (the caller resets ``bc``; ``xlr`` is restored here).
-    """
-    nj = rot.shape[0]
-    row0 = height
-    row1 = -1
-    inf = np.inf
-    for j in range(nj):
-        # part -> camera map: A = Rv rot_j, t = Rv (pos_j - rot_j rest_j) + Tv
-        for a in range(3):
-            acc = pos[j, a]
-            for c in range(3):
-                acc -= rot[j, a, c] * rest[j, c]
-            b[a] = acc
-        for a in range(3):
-            acc = Tv[a]
-            for c in range(3):
-                acc += Rv[a, c] * b[c]
-                s = 0.0
-                for d in range(3):
-                    s += Rv[a, d] * rot[j, d, c]
-                A[a, c] = s
-            t[a] = acc
-        if upto < 2:
-            continue
-        p0 = point_start[j]
-        # near plane: bounding sphere first, vertices only when it straddles
-        zc = A[2, 0] * spheres[j, 0] + A[2, 1] * spheres[j, 1] + A[2, 2] * spheres[j, 2] + t[2]
-        if zc - spheres[j, 3] <= near:
-            behind = False
-            for p in range(p0, point_start[j + 1]):
-                z = A[2, 0] * points[p, 0] + A[2, 1] * points[p, 1] + A[2, 2] * points[p, 2] + t[2]
-                if z <= near:
-                    behind = True
-                    break
-            if behind:
-                continue
-        # camera centre in rest coordinates: c = -Aᵀ t; front faces: n·c > d
-        c0 = -(A[0, 0] * t[0] + A[1, 0] * t[1] + A[2, 0] * t[2])
-        c1 = -(A[0, 1] * t[0] + A[1, 1] * t[1] + A[2, 1] * t[2])
-        c2 = -(A[0, 2] * t[0] + A[1, 2] * t[1] + A[2, 2] * t[2])
-        f0 = face_start[j]
-        M = (
-            A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2], A[2, 0], A[2, 1], A[2, 2],
-            t[0], t[1], t[2], fc[0], fc[1], cc[0], cc[1], alpha, kc[0], kc[1], kc[2], kc[3], kc[4],
-        )  # fmt: skip
-        # every face's side, in one branch-free (vectorisable) pass over the part's planes
-        nf = face_start[j + 1] - f0
-        ax = pnx[f0 : f0 + nf]
-        ay = pny[f0 : f0 + nf]
-        az = pnz[f0 : f0 + nf]
-        ad = pd[f0 : f0 + nf]
-        fr = front[f0 : f0 + nf]
-        for qf in range(nf):  # 1: c above the face's plane (front-facing)
-            fr[qf] = ax[qf] * c0 + ay[qf] * c1 + az[qf] * c2 - ad[qf] > 0.0
-        pr0 = height
-        pr1 = -1
-        ok, nc = _contour_loop(
-            M, points, front, he_next, he_org, he_rot, he_tface, vert_he, start_cache, j,
-            point_start[j + 1] - p0, cidx,
-        )  # fmt: skip
-        if ok:
-            pr0, pr1 = _project_scan_loop(M, points, cidx, nc, pu, pv, xlr, height, upto)
-        if not ok:
-            # degenerate geometry (no simple contour loop found): clear what the walk wrote
-            # and scan every contour edge on its own
-            for r in range(2 * pr0, 2 * pr1 + 2):
-                xlr[r] = inf
-            pr0 = height
-            pr1 = -1
-            k = 0
-            for e in range(edge_start[j], edge_start[j + 1]):
-                cidx[k] = e
-                k += front[f0 + edges[e, 2]] != front[f0 + edges[e, 3]]
-            for i in range(k):
-                e = cidx[i]
-                ia, ib = edges[e, 0], edges[e, 1]
-                if not front[f0 + edges[e, 2]]:
-                    ia, ib = ib, ia
-                q = p0 + ia
-                ua, va = _project(M, points[q, 0], points[q, 1], points[q, 2])
-                q = p0 + ib
-                ub, vb = _project(M, points[q, 0], points[q, 1], points[q, 2])
-                if upto >= 3:
-                    r0, r1 = _scan_edge(ua, va, ub, vb, xlr, height)
-                    if r0 <= r1:
-                        pr0 = min(pr0, r0)
-                        pr1 = max(pr1, r1)
-        if upto < 3:
-            continue
-        wmax = width + 1.0
-        r = pr0
-        while r <= pr1:
-            a = max(xlr[2 * r], -1.0)
-            bb = min(-xlr[2 * r + 1], wmax)
-            xlr[2 * r] = inf
-            xlr[2 * r + 1] = inf
-            if a <= bb:  # false for NaN, and for rows only one side reached
-                s = max(int(np.ceil(a)), 0)
-                en = min(int(np.ceil(bb)) - 1, width - 1)
-                if s <= en:
-                    k = bc[r]
-                    bs[r * nj + k] = (s << 16) | en  # sorts by start
-                    bc[r] = k + 1
-                    row0 = min(row0, r)
-                    row1 = max(row1, r)
-            r += 1
-    return row0, row1
-
-
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _reduce_rows(bs, bc, nj, row0, row1, prefix_v):
     """|M| and |M ∧ F| of the bucketed spans (rows row0..row1); resets ``bc`` on those rows.
 
@@ -475,12 +354,122 @@ def parts_kernel(
             out[n, v, 1] = 0
             if upto < 2:
                 continue
-            row0, row1 = _camera_buckets(
-                rot, pos, rest, R[v], T[v], fc[v], cc[v], alpha[v], kc[v], width, height, near,
-                points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
-                he_next, he_org, he_rot, he_tface, vert_he, start_cache[v],
-                A, b, t, front, cidx, pu, pv, xlr, bs, bc, upto,
-            )  # fmt: skip
+            # this candidate's spans in camera v, every part, bucketed per row: bs[r * nj + k]
+            # (span k of row r, packed start << 16 | end, inclusive columns), bc[r] (count), rows
+            # row0..row1 touched. bc is zero and xlr +inf on entry to each part (restored below)
+            row0 = height
+            row1 = -1
+            inf = np.inf
+            for j in range(nj):
+                # part -> camera map: A = Rv rot_j, t = Rv (pos_j - rot_j rest_j) + Tv
+                for a in range(3):
+                    acc = pos[j, a]
+                    for c in range(3):
+                        acc -= rot[j, a, c] * rest[j, c]
+                    b[a] = acc
+                for a in range(3):
+                    acc = T[v, a]
+                    for c in range(3):
+                        acc += R[v, a, c] * b[c]
+                        s = 0.0
+                        for d in range(3):
+                            s += R[v, a, d] * rot[j, d, c]
+                        A[a, c] = s
+                    t[a] = acc
+                if upto < 2:
+                    continue
+                p0 = point_start[j]
+                # near plane: bounding sphere first, vertices only when it straddles
+                zc = (
+                    A[2, 0] * spheres[j, 0]
+                    + A[2, 1] * spheres[j, 1]
+                    + A[2, 2] * spheres[j, 2]
+                    + t[2]
+                )
+                if zc - spheres[j, 3] <= near:
+                    behind = False
+                    for p in range(p0, point_start[j + 1]):
+                        z = (
+                            A[2, 0] * points[p, 0]
+                            + A[2, 1] * points[p, 1]
+                            + A[2, 2] * points[p, 2]
+                            + t[2]
+                        )
+                        if z <= near:
+                            behind = True
+                            break
+                    if behind:
+                        continue
+                # camera centre in rest coordinates: c = -Aᵀ t; front faces: n·c > d
+                c0 = -(A[0, 0] * t[0] + A[1, 0] * t[1] + A[2, 0] * t[2])
+                c1 = -(A[0, 1] * t[0] + A[1, 1] * t[1] + A[2, 1] * t[2])
+                c2 = -(A[0, 2] * t[0] + A[1, 2] * t[1] + A[2, 2] * t[2])
+                f0 = face_start[j]
+                M = (
+                    A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2], A[2, 0], A[2, 1], A[2, 2],
+                    t[0], t[1], t[2], fc[v, 0], fc[v, 1], cc[v, 0], cc[v, 1], alpha[v], kc[v, 0], kc[v, 1], kc[v, 2], kc[v, 3], kc[v, 4],
+                )  # fmt: skip
+                # every face's side, in one branch-free (vectorisable) pass over the part's planes
+                nf = face_start[j + 1] - f0
+                ax = pnx[f0 : f0 + nf]
+                ay = pny[f0 : f0 + nf]
+                az = pnz[f0 : f0 + nf]
+                ad = pd[f0 : f0 + nf]
+                fr = front[f0 : f0 + nf]
+                for qf in range(nf):  # 1: c above the face's plane (front-facing)
+                    fr[qf] = ax[qf] * c0 + ay[qf] * c1 + az[qf] * c2 - ad[qf] > 0.0
+                pr0 = height
+                pr1 = -1
+                ok, nc = _contour_loop(
+                    M, points, front, he_next, he_org, he_rot, he_tface, vert_he, start_cache, v, j,
+                    point_start[j + 1] - p0, cidx,
+                )  # fmt: skip
+                if ok:
+                    pr0, pr1 = _project_scan_loop(M, points, cidx, nc, pu, pv, xlr, height, upto)
+                if not ok:
+                    # degenerate geometry (no simple contour loop found): clear what the walk wrote
+                    # and scan every contour edge on its own
+                    for r in range(2 * pr0, 2 * pr1 + 2):
+                        xlr[r] = inf
+                    pr0 = height
+                    pr1 = -1
+                    k = 0
+                    for e in range(edge_start[j], edge_start[j + 1]):
+                        cidx[k] = e
+                        k += front[f0 + edges[e, 2]] != front[f0 + edges[e, 3]]
+                    for i in range(k):
+                        e = cidx[i]
+                        ia, ib = edges[e, 0], edges[e, 1]
+                        if not front[f0 + edges[e, 2]]:
+                            ia, ib = ib, ia
+                        q = p0 + ia
+                        ua, va = _project(M, points[q, 0], points[q, 1], points[q, 2])
+                        q = p0 + ib
+                        ub, vb = _project(M, points[q, 0], points[q, 1], points[q, 2])
+                        if upto >= 3:
+                            r0, r1 = _scan_edge(ua, va, ub, vb, xlr, height)
+                            if r0 <= r1:
+                                pr0 = min(pr0, r0)
+                                pr1 = max(pr1, r1)
+                if upto < 3:
+                    continue
+                wmax = width + 1.0
+                r = pr0
+                while r <= pr1:
+                    a = max(xlr[2 * r], -1.0)
+                    bb = min(-xlr[2 * r + 1], wmax)
+                    xlr[2 * r] = inf
+                    xlr[2 * r + 1] = inf
+                    if a <= bb:  # false for NaN, and for rows only one side reached
+                        s = max(int(np.ceil(a)), 0)
+                        en = min(int(np.ceil(bb)) - 1, width - 1)
+                        if s <= en:
+                            k = bc[r]
+                            bs[r * nj + k] = (s << 16) | en  # sorts by start
+                            bc[r] = k + 1
+                            row0 = min(row0, r)
+                            row1 = max(row1, r)
+                    r += 1
             if upto < 4:
                 for r in range(row0, row1 + 1):
                     bc[r] = 0
