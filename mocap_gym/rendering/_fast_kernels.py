@@ -60,7 +60,10 @@ def _ensure_numba_cache_dir() -> None:
 _ensure_numba_cache_dir()
 
 import numpy as np  # noqa: E402
-from numba import njit  # noqa: E402
+from llvmlite import ir  # noqa: E402
+from numba import njit, types  # noqa: E402
+from numba.cpython.unsafe.numbers import trailing_zeros  # noqa: E402
+from numba.extending import intrinsic  # noqa: E402
 
 from mocap_gym.body._kernels import _fk, fk_kernel  # noqa: E402, F401 - fk_kernel re-exported
 from mocap_gym.cameras._kernels import distort_normalised  # noqa: E402
@@ -225,44 +228,36 @@ def _contour_loop(
     return False, nc
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _reduce_rows(bs, bc, nj, row0, row1, prefix_v):
-    """|M| and |M ∧ F| of the bucketed spans (rows row0..row1); resets ``bc`` on those rows.
+@intrinsic
+def _popcount(typingctx, x):
+    """The number of set bits of a uint64 (LLVM's ctpop: one instruction)."""
+    sig = types.uint64(types.uint64)
 
-    ``bs[r * nj + k]`` holds span ``k`` of row ``r`` packed as ``start << 16 | end`` (inclusive).
-    """
+    def codegen(context, builder, signature, args):
+        fn = builder.module.declare_intrinsic("llvm.ctpop", [ir.IntType(64)])
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _count_bits(bits, nw, row0, row1, wlo, whi, fg_v, count):
+    """|M| and |M ∧ F| of the set bits (rows row0..row1, words wlo..whi; ``fg_v`` (H, nw) the
+    foreground's bits), clearing them; (0, 0) without ``count``."""
     area = 0
     overlap = 0
     for r in range(row0, row1 + 1):
-        k = bc[r]
-        if k == 0:
-            continue
-        bc[r] = 0
-        o = r * nj
-        # insertion sort by start (k <= number of parts)
-        for i in range(1, k):
-            key = bs[o + i]
-            m = i - 1
-            while m >= 0 and bs[o + m] > key:
-                bs[o + m + 1] = bs[o + m]
-                m -= 1
-            bs[o + m + 1] = key
-        pre = prefix_v[r]
-        cs = bs[o] >> 16
-        ce = bs[o] & 0xFFFF
-        for i in range(1, k):
-            s = bs[o + i] >> 16
-            e = bs[o + i] & 0xFFFF
-            if s > ce + 1:
-                area += ce - cs + 1
-                overlap += pre[ce + 1] - pre[cs]
-                cs = s
-                ce = e
-            elif e > ce:
-                ce = e
-        area += ce - cs + 1
-        overlap += pre[ce + 1] - pre[cs]
-    return area, overlap
+        o = r * nw
+        if count:
+            for w in range(wlo, whi + 1):
+                x = bits[o + w]
+                bits[o + w] = np.uint64(0)
+                area += _popcount(x)
+                overlap += _popcount(x & fg_v[r, w])
+        else:
+            for w in range(wlo, whi + 1):
+                bits[o + w] = np.uint64(0)
+    return np.int64(area), np.int64(overlap)
 
 
 @njit(cache=True, nogil=True)
@@ -303,7 +298,7 @@ def silhouette_fitness(counts, fg_area, fit, per_cam):
 
 
 @njit(cache=True, nogil=True)
-def _scratch(nj, height, max_p, n_faces, max_e):
+def _scratch(nj, height, nw, max_p, n_faces, max_e):
     """Scratch buffers of one worker (allocated once per batch)."""
     return (
         np.empty((nj, 3, 3)),  # rot
@@ -318,8 +313,7 @@ def _scratch(nj, height, max_p, n_faces, max_e):
         np.empty(max_p + 1),  # pu: projected loop
         np.empty(max_p + 1),  # pv
         np.full(2 * height, np.inf),  # xlr
-        np.empty(height * nj, dtype=np.int64),  # bs: packed spans, nj per row
-        np.zeros(height, dtype=np.int32),  # bc
+        np.zeros(height * nw, dtype=np.uint64),  # bits: covered columns, nw words per row
     )
 
 
@@ -329,9 +323,10 @@ def parts_kernel(
     R, T, fc, cc, alpha, kc, width, height, near,
     points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
     he_next, he_org, he_rot, he_tface, vert_he, start_cache, max_p, max_f, max_e,
-    prefix, out, masks, paint, upto, fg_area, fit, per_cam,
+    fg_bits, out, masks, paint, upto, fg_area, fit, per_cam,
 ):  # fmt: skip
-    """out (N, V, 2) int64 <- |M|, |M ∧ F| of poses (N, 51) against prefix (V, H, W + 1).
+    """out (N, V, 2) int64 <- |M|, |M ∧ F| of poses (N, 51) against the foreground's bits
+    ``fg_bits`` (V, H, ceil(W / 64)) uint64 (``Foreground.row_bits``).
 
     With ``paint`` the spans are also drawn into ``masks`` (N, V, H, W) bool, zeroed by the
     caller (any 4-d bool array when not painting). ``upto`` < 4 stops after a stage (1 FK,
@@ -344,8 +339,10 @@ def parts_kernel(
     nv = R.shape[0]
     if not _all_finite(poses):
         return False
-    (rot, pos, m, loc, A, b, t, front, cidx, pu, pv, xlr, bs, bc) = _scratch(
-        nj, height, max_p, pnx.shape[0], max_e
+    nw = fg_bits.shape[2]
+    ones = ~np.uint64(0)
+    (rot, pos, m, loc, A, b, t, front, cidx, pu, pv, xlr, bits) = _scratch(
+        nj, height, nw, max_p, pnx.shape[0], max_e
     )
     for n in range(poses.shape[0]):
         _fk(poses[n], frames, offsets, parents, rot, pos, m, loc)
@@ -354,11 +351,14 @@ def parts_kernel(
             out[n, v, 1] = 0
             if upto < 2:
                 continue
-            # this candidate's spans in camera v, every part, bucketed per row: bs[r * nj + k]
-            # (span k of row r, packed start << 16 | end, inclusive columns), bc[r] (count), rows
-            # row0..row1 touched. bc is zero and xlr +inf on entry to each part (restored below)
+            # this candidate's silhouette in camera v: every part's spans as set bits, row r's
+            # columns in words bits[r * nw : (r + 1) * nw] (the union of the parts for free);
+            # rows row0..row1 and words wlo..whi touched. bits is zero and xlr +inf on entry
+            # to each part (both restored below)
             row0 = height
             row1 = -1
+            wlo = nw
+            whi = -1
             inf = np.inf
             for j in range(nj):
                 # part -> camera map: A = Rv rot_j, t = Rv (pos_j - rot_j rest_j) + Tv
@@ -463,24 +463,33 @@ def parts_kernel(
                     if a <= bb:  # false for NaN, and for rows only one side reached
                         s = max(int(np.ceil(a)), 0)
                         en = min(int(np.ceil(bb)) - 1, width - 1)
-                        if s <= en:
-                            k = bc[r]
-                            bs[r * nj + k] = (s << 16) | en  # sorts by start
-                            bc[r] = k + 1
+                        if s <= en:  # columns s..en of row r: set their bits
+                            ws = s >> 6
+                            we = en >> 6
+                            lo = ones << np.uint64(s & 63)
+                            hi = ones >> np.uint64(63 - (en & 63))
+                            o = r * nw
+                            if ws == we:
+                                bits[o + ws] |= lo & hi
+                            else:
+                                bits[o + ws] |= lo
+                                for w in range(ws + 1, we):
+                                    bits[o + w] = ones
+                                bits[o + we] |= hi
                             row0 = min(row0, r)
                             row1 = max(row1, r)
+                            wlo = min(wlo, ws)
+                            whi = max(whi, we)
                     r += 1
-            if upto < 4:
-                for r in range(row0, row1 + 1):
-                    bc[r] = 0
-                continue
             if paint:
                 mv = masks[n, v]
                 for r in range(row0, row1 + 1):
-                    for k in range(bc[r]):
-                        key = bs[r * nj + k]
-                        mv[r, key >> 16 : (key & 0xFFFF) + 1] = True
-            area, overlap = _reduce_rows(bs, bc, nj, row0, row1, prefix[v])
+                    for w in range(wlo, whi + 1):
+                        word = bits[r * nw + w]
+                        while word != 0:
+                            mv[r, (w << 6) + trailing_zeros(word)] = True
+                            word &= word - np.uint64(1)
+            area, overlap = _count_bits(bits, nw, row0, row1, wlo, whi, fg_bits[v], upto >= 4)
             out[n, v, 0] = area
             out[n, v, 1] = overlap
     if fit.shape[0] == poses.shape[0]:

@@ -123,7 +123,7 @@ class FastRenderer(SilhouetteRenderer):
             raise ValueError(f"near must be a positive distance in mm, got {near}")
         self.tolerance_mm = float(tolerance_mm)
         self.near = float(near)
-        self._no_fg: np.ndarray | None = None  # zero prefix sums, for render()
+        self._no_fg: Foreground | None = None  # an empty foreground, for render()
         n_cams, self.height, self.width = self.image_shape
         sk = body.skeleton
         self._frames = np.ascontiguousarray(sk.frames, dtype=np.float64)
@@ -197,41 +197,38 @@ class FastRenderer(SilhouetteRenderer):
 
     # ------------------------------------------------------------------ interface
     def _kernel(
-        self,
-        poses,
-        prefix,
-        out,
-        masks,
-        paint: bool,
-        upto: int,
-        fg_area=None,
-        fit=None,
-        per_cam=None,
+        self, poses, fg, out, masks, paint: bool, upto: int, fit=None, per_cam=None
     ) -> bool:
-        """One compiled call: counts into ``out``, with ``paint`` masks into ``masks``, and with
-        ``fit`` (N,) the fitness of the counts against ``fg_area`` (per camera into ``per_cam``).
-        False when a pose was not finite (nothing computed)."""
+        """One compiled call: counts against ``fg`` (None: an empty foreground) into ``out``,
+        with ``paint`` masks into ``masks``, and with ``fit`` (N,) the fitness of the counts
+        (per camera into ``per_cam``). False when a pose was not finite (nothing computed)."""
         if fit is None:
             fg_area, fit, per_cam = _NO_AREA, _NO_FIT, _NO_PER_CAM
+        else:
+            fg_area = fg.area
         if self.geometry == "skinned":
             return SK.skinned_kernel(
                 poses, self._frames, self._offsets, self._parents, self._rest, *self._cam,
-                self._centres, self.width, self.height, self.near, *self._mesh, prefix, out,
-                masks, paint, upto, fg_area, fit, per_cam,
+                self._centres, self.width, self.height, self.near, *self._mesh,
+                self._empty_fg().row_prefix if fg is None else fg.row_prefix, out, masks, paint,
+                upto, fg_area, fit, per_cam,
             )  # fmt: skip
         return K.parts_kernel(
-            *self._args(poses), prefix, out, masks, paint, upto, fg_area, fit, per_cam
-        )
+            *self._args(poses), self._empty_fg().row_bits if fg is None else fg.row_bits, out,
+            masks, paint, upto, fg_area, fit, per_cam,
+        )  # fmt: skip
+
+    def _empty_fg(self) -> Foreground:
+        if self._no_fg is None:
+            self._no_fg = Foreground(np.zeros(self.image_shape, dtype=np.bool_))
+        return self._no_fg
 
     def render(self, full_poses: np.ndarray) -> np.ndarray:
         """Silhouettes (N, V, H, W) bool of full poses (N, 51) (mm, radians)."""
         poses = check_full_poses(full_poses)
         masks = np.zeros((len(poses), *self.image_shape), dtype=np.bool_)
-        if self._no_fg is None:
-            v, h, w = self.image_shape
-            self._no_fg = np.zeros((v, h, w + 1), dtype=np.int32)
         out = np.empty((len(poses), self.image_shape[0], 2), dtype=np.int64)
-        self._kernel(poses, self._no_fg, out, masks, True, K.STAGE_ALL)
+        self._kernel(poses, None, out, masks, True, K.STAGE_ALL)
         return masks
 
     def counts(
@@ -241,7 +238,7 @@ class FastRenderer(SilhouetteRenderer):
         poses = check_full_poses(full_poses)
         self._check_fg(fg)
         out = np.empty((len(poses), self.image_shape[0], 2), dtype=np.int64)
-        self._kernel(poses, fg.row_prefix, out, _NO_MASKS, False, _upto)
+        self._kernel(poses, fg, out, _NO_MASKS, False, _upto)
         return out
 
     def fitness(
@@ -271,9 +268,7 @@ class FastRenderer(SilhouetteRenderer):
         out = np.empty((n, nv, 2), dtype=np.int64)
         fit = np.empty(n)
         per_cam = np.empty((n, nv))
-        if not self._kernel(
-            poses, fg.row_prefix, out, _NO_MASKS, False, K.STAGE_ALL, fg.area, fit, per_cam
-        ):
+        if not self._kernel(poses, fg, out, _NO_MASKS, False, K.STAGE_ALL, fit, per_cam):
             check_full_poses(poses)  # raises: a pose is not finite
         return fit if nv < 8 else per_cam.mean(axis=1)
 

@@ -43,6 +43,19 @@ class Foreground:
         return self.masks.view(np.uint8)
 
     @cached_property
+    def row_bits(self) -> np.ndarray:
+        """The masks as bits (V, H, ceil(W / 64)) uint64: bit ``c`` of word ``w`` of row ``y`` is
+        pixel ``(y, 64 w + c)``, for rasterisers that count ``|M ∧ F|`` word by word."""
+        v, h, w = self.masks.shape
+        nw = (w + 63) // 64
+        padded = np.zeros((v, h, nw * 64), dtype=np.bool_)
+        padded[:, :, :w] = self.masks
+        packed = np.packbits(padded, axis=2, bitorder="little")  # 8 bytes a word
+        out = np.ascontiguousarray(packed).view("<u8").astype(np.uint64)
+        out.setflags(write=False)
+        return out
+
+    @cached_property
     def row_prefix(self) -> np.ndarray:
         v, h, w = self.masks.shape
         out = np.zeros((v, h, w + 1), dtype=np.int32)
