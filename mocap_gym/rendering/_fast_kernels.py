@@ -119,10 +119,14 @@ def _scan_edge(ua, va, ub, vb, xlr, height):
     slope = (ub - ua) / (vb - va)
     x0 = (ua - va * slope) * sg
     slope *= sg
+    # unsigned index (no negative-index wrap-around) and the row as a float counter (exact)
+    i = np.uint64(2 * r0 + side)
+    rf = float(r0)
     r = r0
     while r <= r1:  # a while loop: short trip counts, LLVM's vectorised range loop is slower
-        i = 2 * r + side
-        xlr[i] = min(xlr[i], x0 + r * slope)
+        xlr[i] = min(xlr[i], x0 + rf * slope)
+        i += np.uint64(2)
+        rf += 1.0
         r += 1
     return r0, r1
 
@@ -341,6 +345,7 @@ def parts_kernel(
         return False
     nw = fg_bits.shape[2]
     ones = ~np.uint64(0)
+    u1, u2, u6, u63, unw = np.uint64(1), np.uint64(2), np.uint64(6), np.uint64(63), np.uint64(nw)
     (rot, pos, m, loc, A, b, t, front, cidx, pu, pv, xlr, bits) = _scratch(
         nj, height, nw, max_p, pnx.shape[0], max_e
     )
@@ -455,32 +460,39 @@ def parts_kernel(
                     continue
                 wmax = width + 1.0
                 r = pr0
+                ui = np.uint64(2 * pr0)  # unsigned indices: no negative-index wrap-around
+                uo = np.uint64(pr0 * nw)
                 while r <= pr1:
-                    a = max(xlr[2 * r], -1.0)
-                    bb = min(-xlr[2 * r + 1], wmax)
-                    xlr[2 * r] = inf
-                    xlr[2 * r + 1] = inf
+                    a = max(xlr[ui], -1.0)
+                    bb = min(-xlr[ui + u1], wmax)
+                    xlr[ui] = inf
+                    xlr[ui + u1] = inf
                     if a <= bb:  # false for NaN, and for rows only one side reached
                         s = max(int(np.ceil(a)), 0)
                         en = min(int(np.ceil(bb)) - 1, width - 1)
                         if s <= en:  # columns s..en of row r: set their bits
-                            ws = s >> 6
-                            we = en >> 6
-                            lo = ones << np.uint64(s & 63)
-                            hi = ones >> np.uint64(63 - (en & 63))
-                            o = r * nw
+                            us = np.uint64(s)
+                            ue = np.uint64(en)
+                            ws = uo + (us >> u6)
+                            we = uo + (ue >> u6)
+                            lo = ones << (us & u63)
+                            hi = ones >> (u63 - (ue & u63))
                             if ws == we:
-                                bits[o + ws] |= lo & hi
+                                bits[ws] |= lo & hi
                             else:
-                                bits[o + ws] |= lo
-                                for w in range(ws + 1, we):
-                                    bits[o + w] = ones
-                                bits[o + we] |= hi
+                                bits[ws] |= lo
+                                w = ws + u1
+                                while w < we:
+                                    bits[w] = ones
+                                    w += u1
+                                bits[we] |= hi
                             row0 = min(row0, r)
                             row1 = max(row1, r)
-                            wlo = min(wlo, ws)
-                            whi = max(whi, we)
+                            wlo = min(wlo, s >> 6)
+                            whi = max(whi, en >> 6)
                     r += 1
+                    ui += u2
+                    uo += unw
             if paint:
                 mv = masks[n, v]
                 for r in range(row0, row1 + 1):
