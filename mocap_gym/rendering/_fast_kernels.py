@@ -161,7 +161,7 @@ def _project_scan_loop(M, points, loop, nc, pu, pv, xlr, height, upto):
 
 @njit(cache=True, nogil=True, inline="always")
 def _contour_loop(
-    M, points, front, he_next, he_org, he_rot, he_tface, vert_he, start_cache, v, j, n_pts, cidx
+    M, points, front, he_next, he_dest, he_rot, he_tface, vert_he, start_cache, v, j, n_pts, cidx
 ):  # fmt: skip
     """The contour loop of part ``j`` in one camera: its vertices into ``cidx`` (in order, indices
     into ``points``); returns ``(ok, n)``, ok False when no simple loop was found.
@@ -185,7 +185,7 @@ def _contour_loop(
         g0 = vert_he[best]
         g = g0
         for _ in range(256):
-            nb = he_org[he_next[g]]
+            nb = he_dest[g]
             X = M[0] * points[nb, 0] + M[1] * points[nb, 1] + M[2] * points[nb, 2] + M[9]
             Z = M[6] * points[nb, 0] + M[7] * points[nb, 1] + M[8] * points[nb, 2] + M[11]
             if X * bz > bx * Z:
@@ -215,7 +215,7 @@ def _contour_loop(
     nc = 1
     for _ in range(2 * n_pts):
         g = he_next[h]  # leaves the end point of h, in the same (front) face
-        nb = he_org[g]
+        nb = he_dest[h]
         if nb == best:
             return True, nc
         cidx[nc] = nb
@@ -313,7 +313,7 @@ def _scratch(nj, height, nw, max_p, n_faces, max_e):
         np.empty(3),  # b
         np.empty(3),  # t
         np.empty(n_faces, dtype=np.uint8),  # front: 1 for a front-facing face (all parts')
-        np.empty(max_e, dtype=np.int64),  # cidx: contour loop / contour edges
+        np.empty(max_e, dtype=np.uint32),  # cidx: contour loop / contour edges (unsigned)
         np.empty(max_p + 1),  # pu: projected loop
         np.empty(max_p + 1),  # pv
         np.full(2 * height, np.inf),  # xlr
@@ -326,7 +326,7 @@ def parts_kernel(
     poses, frames, offsets, parents, rest,
     R, T, fc, cc, alpha, kc, width, height, near,
     points, point_start, pnx, pny, pnz, pd, face_start, edges, edge_start, spheres,
-    he_next, he_org, he_rot, he_tface, vert_he, start_cache, max_p, max_f, max_e,
+    he_next, he_dest, he_rot, he_tface, vert_he, start_cache, max_p, max_f, max_e,
     fg_bits, out, masks, paint, upto, fg_area, fit, per_cam,
 ):  # fmt: skip
     """out (N, V, 2) int64 <- |M|, |M ∧ F| of poses (N, 51) against the foreground's bits
@@ -426,7 +426,7 @@ def parts_kernel(
                 pr0 = height
                 pr1 = -1
                 ok, nc = _contour_loop(
-                    M, points, front, he_next, he_org, he_rot, he_tface, vert_he, start_cache, v, j,
+                    M, points, front, he_next, he_dest, he_rot, he_tface, vert_he, start_cache, v, j,
                     point_start[j + 1] - p0, cidx,
                 )  # fmt: skip
                 if ok:

@@ -154,8 +154,8 @@ class FastRenderer(SilhouetteRenderer):
         # planes as separate contiguous arrays (vectorised side tests); half-edge tables with
         # global indices (half-edge 3 f + c of face f runs from corner c to corner c + 1), as
         # uint32 so that the compiled walk indexes without negative-index wrap-around: the next
-        # half-edge in the same face, the origin vertex, the rotation about the origin (next of
-        # twin), the twin's face, and one half-edge leaving each vertex
+        # half-edge in the same face, the vertex it runs to, the rotation about its origin (next
+        # of twin), the twin's face, and one half-edge leaving each vertex
         pl = [np.ascontiguousarray(h.planes[:, i]) for i in range(4)]
         he_part = np.repeat(np.arange(h.n_parts), 3 * np.diff(h.face_start))
         h0 = 3 * h.face_start[he_part]  # the part's first half-edge
@@ -164,7 +164,7 @@ class FastRenderer(SilhouetteRenderer):
         twin = h0 + h.he_twin.astype(np.int64)
         u32 = np.uint32
         he_next = nxt.astype(u32)
-        he_org = (h.point_start[he_part] + h.he_origin).astype(u32)
+        he_dest = (h.point_start[he_part] + h.he_origin)[nxt].astype(u32)
         he_rot = (twin - twin % 3 + (twin % 3 + 1) % 3).astype(u32)
         he_tface = (twin // 3).astype(u32)
         v_part = np.repeat(np.arange(h.n_parts), np.diff(h.point_start))
@@ -175,7 +175,7 @@ class FastRenderer(SilhouetteRenderer):
         self._start_cache = np.tile(h.point_start[:-1].astype(u32), (n_cams, 1))
         self._geom = (
             h.points, h.point_start, *pl, h.face_start, h.edges, h.edge_start, h.spheres,
-            he_next, he_org, he_rot, he_tface, vert_he, self._start_cache,
+            he_next, he_dest, he_rot, he_tface, vert_he, self._start_cache,
             self._max_p, self._max_f, self._max_e,
         )  # fmt: skip
 
