@@ -133,9 +133,9 @@ def _camera_spans(
     hmax = height + 1.0
     for i in range(nc):
         e = cidx[i]
-        s = front[edges[e, 2]]  # 1: a -> b runs in the front face, 0: b -> a
-        ia = edges[e, 0] * s + edges[e, 1] * (1 - s)
-        ib = edges[e, 1] * s + edges[e, 0] * (1 - s)
+        fwd = front[edges[e, 2]] != 0  # a -> b runs in the front face, else b -> a
+        ia = edges[e, 0] if fwd else edges[e, 1]
+        ib = edges[e, 1] if fwd else edges[e, 0]
         ua = pu[ia]
         va = pv[ia]
         ub = pu[ib]
@@ -153,6 +153,14 @@ def _camera_spans(
     # crossings right of the image go to column W, the last of ``diff``'s W + 1 (a stretch
     # ends at min(c, W) anyway); W + 1 would be the next row's column 0
     wmax = float(width)
+    # flat arrays, unsigned indices (no negative-index wrap-around), the row as a float counter
+    dflat = diff.reshape(-1)
+    bflat = bits.reshape(-1)
+    uw1 = np.uint64(diff.shape[1])
+    unb = np.uint64(bits.shape[1])
+    u1 = np.uint64(1)
+    u6 = np.uint64(6)
+    u63 = np.uint64(63)
     for i in range(nc):
         r0 = er0[i]
         r1 = er1[i]
@@ -163,10 +171,14 @@ def _camera_spans(
         slope = eslope[i]
         x0 = ex0[i]
         d = edir[i]
-        for r in range(r0, r1 + 1):
-            c = max(_ceil(min(max(x0 + r * slope, -1.0), wmax)), 0)
-            diff[r, c] += d
-            bits[r, c >> 6] |= np.uint64(1) << np.uint64(c & 63)
+        ur = np.uint64(r0)
+        rf = float(r0)
+        for _ in range(r1 - r0 + 1):
+            c = np.uint64(max(_ceil(min(max(x0 + rf * slope, -1.0), wmax)), 0))
+            dflat[ur * uw1 + c] += d
+            bflat[ur * unb + (c >> u6)] |= u1 << (c & u63)
+            ur += u1
+            rf += 1.0
     # sweep the flagged columns of each row in order: a pixel is covered where the running
     # winding number is positive; spans are summed from the foreground's row prefix sums
     area = 0
@@ -232,7 +244,7 @@ def skinned_kernel(
     pu = np.empty(n_pts)
     pv = np.empty(n_pts)
     front = np.empty(n_f, dtype=np.uint8)
-    cidx = np.empty(edges.shape[0] + 1, dtype=np.int64)
+    cidx = np.empty(edges.shape[0] + 1, dtype=np.uint32)
     er0 = np.empty(edges.shape[0], dtype=np.int64)
     er1 = np.empty(edges.shape[0], dtype=np.int64)
     ex0 = np.empty(edges.shape[0])

@@ -147,7 +147,7 @@ class FastRenderer(SilhouetteRenderer):
             mesh = body.lod_mesh
             self._mesh = (
                 mesh.vertices, mesh.weight_index, mesh.weight_value, mesh.faces,
-                mesh_edges(mesh.faces),
+                mesh_edges(mesh.faces).astype(np.uint32),  # unsigned: indexing needs no wrap-around
             )  # fmt: skip
             self._centres = np.ascontiguousarray(rig.centers, dtype=np.float64)
             return
