@@ -183,3 +183,21 @@ def test_silhouettes_wider_than_the_image(body, geometry):
     c = rn.counts(poses, fg)
     np.testing.assert_array_equal(c[..., 0], mn.sum(axis=(2, 3)))
     np.testing.assert_array_equal(c[..., 1], mn.sum(axis=(2, 3)))
+
+
+@pytest.mark.parametrize("geometry", ["parts", "skinned"])
+def test_projections_beyond_int64(body, geometry):
+    """Parts a few centimetres in front of a camera but hundreds of metres to the side project
+    beyond ±2^63 pixels (Bouguet's polynomial): their rows were converted to int undefined, and
+    30e69b0's kernel scanned past its buffers (a segfault on these poses). They cover nothing."""
+    rig = default_rig(320, 240)
+    rot, shift = np.asarray(rig.R[0]), np.asarray(rig.T[0])
+    poses = np.tile(body.rest_pose(), (8, 1))
+    sides = [(5e5, 40.0), (-5e5, 40.0), (2e6, 300.0), (-3e6, 900.0), (1e7, 1e3), (5e5, -300.0)]
+    sides += [(3e5, 20.0), (-1e6, 60.0)]
+    for k, (x, z) in enumerate(sides):  # root at camera-0 coordinates (x, 0.3 x, z)
+        poses[k, :3] = rot.T @ (np.array([x, 0.3 * x, z]) - shift)
+    r = FastRenderer(rig, body, geometry)
+    c = r.counts(poses, Foreground(np.ones((4, 240, 320), bool)))
+    np.testing.assert_array_equal(c[:, 0], 0)
+    np.testing.assert_array_equal(c[..., 0], r.render(poses).sum(axis=(2, 3)))

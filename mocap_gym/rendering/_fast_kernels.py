@@ -108,14 +108,17 @@ def _scan_edge(ua, va, ub, vb, xlr, height):
     of row ``r`` and ``xlr[2 r + 1]`` minus the maximum right crossing (both start at +inf), so
     the result does not depend on the order of the edges. Returns the rows written (r0 > r1: none).
     """
-    if va == vb:
+    if va == vb or not (va == va and vb == vb):  # horizontal, or not a number: no row
         return height, -1
     side = 0 if vb > va else 1
     if side:
         ua, va, ub, vb = ub, vb, ua, va
     sg = 1.0 - 2.0 * side
-    r0 = max(int(np.ceil(max(va, -1.0))), 0)
-    r1 = min(int(np.ceil(min(vb, height + 1.0))) - 1, height - 1)
+    # rows ceil(va) .. ceil(vb) - 1, clipped to the image; both ends are clamped to [-1, H + 1]
+    # before the conversion to int (of a value beyond int64 undefined): the same rows
+    hmax = height + 1.0
+    r0 = max(int(np.ceil(min(max(va, -1.0), hmax))), 0)
+    r1 = min(int(np.ceil(max(min(vb, hmax), -1.0))) - 1, height - 1)
     slope = (ub - ua) / (vb - va)
     x0 = (ua - va * slope) * sg
     slope *= sg

@@ -142,11 +142,16 @@ def _camera_spans(
         vb = pv[ib]
         lo = min(va, vb)
         hi = max(va, vb)
-        er0[i] = max(_ceil(max(lo, -1.0)), 0)
-        er1[i] = min(_ceil(min(hi, hmax)) - 1, height - 1)
+        # clamped to [-1, H + 1] before the conversion to int (undefined beyond int64): the same
+        # rows; an end that is not a number crosses none
+        er0[i] = max(_ceil(min(max(lo, -1.0), hmax)), 0) if lo == lo else height
+        er1[i] = min(_ceil(max(min(hi, hmax), -1.0)) - 1, height - 1) if hi == hi else -1
         slope = (ub - ua) / (vb - va)  # inf/nan for a horizontal edge, which crosses no row
         eslope[i] = slope
         ex0[i] = ua - va * slope
+        if not (abs(ex0[i]) < np.inf and abs(slope) < np.inf):  # projections beyond floats
+            er0[i] = height
+            er1[i] = -1
         edir[i] = 1 if vb > va else -1
     rmin = height
     rmax = -1
