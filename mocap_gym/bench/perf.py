@@ -28,7 +28,8 @@ baseline of :class:`mocap_gym.rendering._reference.Cv2HullRenderer`) over this o
 
 For the fast backend the pieces are timed as well, per geometry: FK alone (with skinning and the
 face planes for ``skinned``), + posing / facing, + contour extraction, projection and scan
-conversion, and the whole kernel (+ span merge and reduction).
+conversion (into span bits for ``parts``), and the whole kernel (+ counting: popcounts for
+``parts``, the winding sweep for ``skinned``).
 
 ``--json FILE`` writes a list of records with the keys ``backend, geometry, width, height,
 cameras, batch, ms_per_eval, evals_per_s, cpu_ms_per_eval, repeats, vs_parts,
@@ -228,7 +229,7 @@ def _pieces(fast, body, poses, fg, repeats, width, height, batch, geometry) -> d
         ("fk", K.STAGE_FK),
         ("+pose_contour_project", K.STAGE_PROJECT),
         ("+scan", K.STAGE_RASTER),
-        ("+merge_reduce", K.STAGE_ALL),
+        ("+count", K.STAGE_ALL),
     ):
         fast.counts(poses, fg, _upto=stage)
         row[name] = (
@@ -283,7 +284,7 @@ def format_table(records: list[Record], piece_rows: list[dict[str, Any]]) -> str
             "fk",
             "+pose_contour_project",
             "+scan",
-            "+merge_reduce",
+            "+count",
             "fitness_total",
         ]
         lines += ["", "fast backend, where the time goes (ms per evaluation, cumulative stages):"]
@@ -298,7 +299,7 @@ def format_table(records: list[Record], piece_rows: list[dict[str, Any]]) -> str
         lines.append(
             "(numpy_fk: the skeleton's numpy FK, for comparison; the kernel has its own. "
             "For skinned, fk includes skinning and face planes, +pose_contour_project the "
-            "facing, +scan everything but writing the counts. fitness_total - merge_reduce = "
+            "facing, +scan everything but writing the counts. fitness_total - count = "
             "Python overhead and the fitness formula.)"
         )
     return "\n".join(lines)

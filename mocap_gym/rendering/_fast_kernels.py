@@ -9,10 +9,11 @@ then per camera and part:
 2. near plane: if any hull vertex has depth ``<= near`` (mm) the part is **dropped** in that
    camera (not drawn; a bounding sphere test skips the per-vertex check in the usual case);
 3. the camera centre in rest coordinates, ``c = -Aᵀ t``, classifies every hull face as front- or
-   back-facing (``n · c > d``); edges between the two kinds are the contour, a closed loop. A
-   contour vertex is found by hill climbing ``X/Z`` on the vertex graph (from the previous
-   candidate's answer), then the loop is walked on the half-edge structure (with a brute-force
-   scan of every edge as the fallback for degenerate geometry);
+   back-facing (``n · c > d``, one vectorised pass); edges between the two kinds are the
+   contour, a closed loop. A contour vertex is found by hill climbing ``X/Z`` on the vertex
+   graph (from the previous candidate's answer), then the loop is walked on the half-edge
+   tables (:func:`_contour_loop`; global uint32 indices, so that indexing needs no negative-index
+   wrap-around), with a brute-force scan of every edge as the fallback for degenerate geometry;
 4. the contour vertices are projected (Bouguet distortion included) and the edges are
    scan-converted: for each image row ``y`` (pixel centres at integers) the minimum crossing of
    the left chain and the maximum of the right chain give the part's span ``[xl, xr)`` (order
@@ -21,9 +22,18 @@ then per camera and part:
    covered when its centre is inside, i.e. rows ``ceil(ymin) <= y < ceil(ymax)`` and columns
    ``ceil(xl) <= x < ceil(xr)``; spans are clipped to the image.
 
-The spans of the 16 parts are bucketed per row; ``counts`` sorts and merges each row's spans (a
-pixel covered by several parts counts once) and sums ``|M|`` and ``|M ∧ F|`` from the
-foreground's per-row prefix sums, never touching a mask; ``render`` paints the same spans.
+The spans of the 16 parts are set as bits, 64 columns a word (a pixel covered by several parts
+is one bit: the union for free); ``|M|`` and ``|M ∧ F|`` are the popcounts of those words and of
+their AND with the foreground's bits (:attr:`mocap_gym.rendering.foreground.Foreground.row_bits`),
+never touching a mask; ``render`` paints the same bits. With the fitness asked for, eq. 4 and the
+mean over cameras are computed in the same call (:func:`silhouette_fitness`, the float operations
+of :func:`mocap_gym.fitness.fitness_from_counts` and numpy's mean).
+
+Everything the per-part loop needs is inlined into :func:`parts_kernel` (a call of more than 30
+arguments cannot be inlined, and a call per camera or part cost reference counting of its
+array arguments). Rows are converted to int only after clamping to ``[-1, H + 1]`` (the
+conversion of a projection beyond int64, a part centimetres in front of a camera and far to
+its side, is undefined).
 """
 
 from __future__ import annotations
@@ -68,7 +78,8 @@ from numba.extending import intrinsic  # noqa: E402
 from mocap_gym.body._kernels import _fk, fk_kernel  # noqa: E402, F401 - fk_kernel re-exported
 from mocap_gym.cameras._kernels import distort_normalised  # noqa: E402
 
-#: ``upto`` stages of :func:`parts_kernel`, for the benchmark's breakdown.
+#: ``upto`` stages of :func:`parts_kernel`, for the benchmark's breakdown (1 FK, 2 + posing,
+#: contours and their projection, 3 + scan conversion into span bits, 4 + counting the bits).
 STAGE_FK, STAGE_PROJECT, STAGE_RASTER, STAGE_ALL = 1, 2, 3, 4
 
 

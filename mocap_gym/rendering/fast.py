@@ -18,8 +18,11 @@ single-threaded, ``nogil``):
 * forward kinematics (the maths of :meth:`~mocap_gym.body.skeleton.Skeleton.forward`);
 * per camera and part, the part's contour (edges between front- and back-facing hull faces seen
   from the camera centre); only the contour's vertices are projected, with Bouguet distortion;
-* the contour edges are scan-converted into one span per image row; the 16 parts' spans are
-  merged per row and summed against the foreground's per-row prefix sums.
+* the contour edges are scan-converted into one span per image row, set as bits (64 columns a
+  word; the union of the 16 parts for free), counted with popcount, and against the
+  foreground's bits;
+* with :meth:`FastRenderer.fitness`, eq. 4–5 of the counts (bit-identical to
+  :func:`mocap_gym.fitness.fitness_from_counts` and the mean over cameras).
 
 Coverage rule (identical in :meth:`FastRenderer.render` and :meth:`FastRenderer.counts`): pixel
 ``(row y, column x)``, centre at integer coordinates (OpenCV convention), is covered when its

@@ -2,9 +2,10 @@
 
 The fitness (:mod:`mocap_gym.fitness`) needs ``|F|`` per camera and the overlap ``|M ∧ F|`` of
 every candidate's silhouette with it. A span rasteriser (the fast backend) sums the overlap of a
-span ``[s, e)`` of row ``y`` as ``row_prefix[v, y, e] - row_prefix[v, y, s]``, never touching
-the mask; :class:`Foreground` computes ``|F|`` at once and the per-row prefix sums on first use,
-once per frame. (It was ``mocap_gym.fitness.silhouette.Foreground``; the fitness floor cannot
+span ``[s, e)`` of row ``y`` as ``row_prefix[v, y, e] - row_prefix[v, y, s]`` (the skinned
+geometry) or as the popcount of the span's bits AND the mask's bits ``row_bits`` (the parts),
+never touching the mask; :class:`Foreground` computes ``|F|`` at once and the per-row prefix
+sums and bits on first use, once per frame. (It was ``mocap_gym.fitness.silhouette.Foreground``; the fitness floor cannot
 re-export it without importing the rendering floor above it.)
 """
 
@@ -22,7 +23,8 @@ class Foreground:
 
     masks: (V, H, W) array, non-zero = foreground. ``area`` (V,) is ``|F_v|``; ``row_prefix``
     (V, H, W + 1) int32 holds per-row prefix sums (``row_prefix[v, y, x]`` = number of foreground
-    pixels in row ``y`` left of column ``x``) for span rasterisers, computed on first use.
+    pixels in row ``y`` left of column ``x``) and ``row_bits`` (V, H, ceil(W / 64)) uint64 the masks
+    as bits, for span rasterisers, computed on first use.
     """
 
     def __init__(self, masks: np.ndarray) -> None:
