@@ -1,11 +1,12 @@
 """``python -m mocap_gym.bench perf``: evaluations per second of the whole fitness, per backend.
 
 What is timed is the path the environment takes for one batch of candidates
-(:class:`mocap_gym.problem.frame.FrameProblem`): the renderer's
-:meth:`~mocap_gym.rendering.base.SilhouetteRenderer.counts` (validation, forward kinematics,
-posing or skinning, projection, rasterisation and reduction to ``|M|``, ``|M ∧ F|``) followed by
-:func:`mocap_gym.fitness.fitness_from_counts` (the paper's eq. 4–5) and the mean over cameras,
-for a batch of candidate poses against one frame's foreground, on **one core** (numba and BLAS
+(:meth:`mocap_gym.problem.frame.SequenceProblem.score`): the renderer's
+:meth:`~mocap_gym.rendering.base.SilhouetteRenderer.fitness`, i.e. its counts (validation,
+forward kinematics, posing or skinning, projection, rasterisation and reduction to ``|M|``,
+``|M ∧ F|``) followed by the paper's eq. 4–5 and the mean over cameras (the fast backend does
+both in one compiled call; the others use :func:`mocap_gym.fitness.fitness_from_counts`), for a
+batch of candidate poses against one frame's foreground, on **one core** (numba and BLAS
 limited to one thread). Grid: backends × geometries × image sizes (640×480, 320×240) × batch
 sizes (1, 64), the default 4-camera rig. The fast backend is measured with both of its
 geometries (``parts``, the rigid hulls, and ``skinned``, the decimated skinned mesh), in the
@@ -27,7 +28,8 @@ baseline of :class:`mocap_gym.rendering._reference.Cv2HullRenderer`) over this o
 
 For the fast backend the pieces are timed as well, per geometry: FK alone (with skinning and the
 face planes for ``skinned``), + posing / facing, + contour extraction, projection and scan
-conversion, and the whole kernel (+ span merge and reduction).
+conversion (into span bits for ``parts``), and the whole kernel (+ counting: popcounts for
+``parts``, the winding sweep for ``skinned``).
 
 Then the tracking loop (:mod:`mocap_gym.bench.perf_tracking`): per algorithm and budget, the ms
 a frame takes, the ms of it spent in the fitness, and their ratio, measured in the same run
@@ -152,11 +154,9 @@ def _make(backend: str, geometry: str, rig, body):
 
 
 def env_fitness(renderer, poses: np.ndarray, fg) -> np.ndarray:
-    """The fitness (N,) as the environment computes it: counts, then eq. 4–5, mean over cameras."""
-    from mocap_gym.fitness.silhouette import fitness_from_counts
-
-    c = renderer.counts(poses, fg)
-    return fitness_from_counts(c[..., 0], c[..., 1], fg.area).mean(axis=1)
+    """The fitness (N,) as the environment computes it (``SequenceProblem.score``): the
+    renderer's ``fitness``, i.e. its counts, then eq. 4–5 and the mean over cameras."""
+    return renderer.fitness(poses, fg)
 
 
 def run_perf(
@@ -237,7 +237,7 @@ def _pieces(fast, body, poses, fg, repeats, width, height, batch, geometry) -> d
         ("fk", K.STAGE_FK),
         ("+pose_contour_project", K.STAGE_PROJECT),
         ("+scan", K.STAGE_RASTER),
-        ("+merge_reduce", K.STAGE_ALL),
+        ("+count", K.STAGE_ALL),
     ):
         fast.counts(poses, fg, _upto=stage)
         row[name] = (
@@ -292,7 +292,7 @@ def format_table(records: list[Record], piece_rows: list[dict[str, Any]]) -> str
             "fk",
             "+pose_contour_project",
             "+scan",
-            "+merge_reduce",
+            "+count",
             "fitness_total",
         ]
         lines += ["", "fast backend, where the time goes (ms per evaluation, cumulative stages):"]
@@ -307,7 +307,7 @@ def format_table(records: list[Record], piece_rows: list[dict[str, Any]]) -> str
         lines.append(
             "(numpy_fk: the skeleton's numpy FK, for comparison; the kernel has its own. "
             "For skinned, fk includes skinning and face planes, +pose_contour_project the "
-            "facing, +scan everything but writing the counts. fitness_total - merge_reduce = "
+            "facing, +scan everything but writing the counts. fitness_total - count = "
             "Python overhead and the fitness formula.)"
         )
     return "\n".join(lines)
@@ -398,7 +398,7 @@ def cmd_perf(args: argparse.Namespace) -> int:
         return 2
     _limiter = limit_threads()
     print(
-        f"mocap_gym perf: the env's fitness path (renderer counts + fitness_from_counts), "
+        f"mocap_gym perf: the env's fitness path (the renderer's fitness: counts + eq. 4-5), "
         f"one core; "
         f"{platform.processor() or platform.machine()}, python {platform.python_version()}, "
         f"numpy {np.__version__}"

@@ -33,7 +33,7 @@ from numba import njit
 from numba.cpython.unsafe.numbers import trailing_zeros
 
 from mocap_gym.body._kernels import _fk, _skin
-from mocap_gym.rendering._fast_kernels import _project
+from mocap_gym.rendering._fast_kernels import _all_finite, _project, silhouette_fitness
 
 #: ``upto`` stages of :func:`skinned_kernel`, for the benchmark's breakdown (as for ``parts``).
 #: (1 FK + skinning + face planes, 2 + facing, 3 + projection, contour, scan and sweep,
@@ -133,24 +133,39 @@ def _camera_spans(
     hmax = height + 1.0
     for i in range(nc):
         e = cidx[i]
-        s = front[edges[e, 2]]  # 1: a -> b runs in the front face, 0: b -> a
-        ia = edges[e, 0] * s + edges[e, 1] * (1 - s)
-        ib = edges[e, 1] * s + edges[e, 0] * (1 - s)
+        fwd = front[edges[e, 2]] != 0  # a -> b runs in the front face, else b -> a
+        ia = edges[e, 0] if fwd else edges[e, 1]
+        ib = edges[e, 1] if fwd else edges[e, 0]
         ua = pu[ia]
         va = pv[ia]
         ub = pu[ib]
         vb = pv[ib]
         lo = min(va, vb)
         hi = max(va, vb)
-        er0[i] = max(_ceil(max(lo, -1.0)), 0)
-        er1[i] = min(_ceil(min(hi, hmax)) - 1, height - 1)
+        # clamped to [-1, H + 1] before the conversion to int (undefined beyond int64): the same
+        # rows; an end that is not a number crosses none
+        er0[i] = max(_ceil(min(max(lo, -1.0), hmax)), 0) if lo == lo else height
+        er1[i] = min(_ceil(max(min(hi, hmax), -1.0)) - 1, height - 1) if hi == hi else -1
         slope = (ub - ua) / (vb - va)  # inf/nan for a horizontal edge, which crosses no row
         eslope[i] = slope
         ex0[i] = ua - va * slope
+        if not (abs(ex0[i]) < np.inf and abs(slope) < np.inf):  # projections beyond floats
+            er0[i] = height
+            er1[i] = -1
         edir[i] = 1 if vb > va else -1
     rmin = height
     rmax = -1
-    wmax = width + 1.0
+    # crossings right of the image go to column W, the last of ``diff``'s W + 1 (a stretch
+    # ends at min(c, W) anyway); W + 1 would be the next row's column 0
+    wmax = float(width)
+    # flat arrays, unsigned indices (no negative-index wrap-around), the row as a float counter
+    dflat = diff.reshape(-1)
+    bflat = bits.reshape(-1)
+    uw1 = np.uint64(diff.shape[1])
+    unb = np.uint64(bits.shape[1])
+    u1 = np.uint64(1)
+    u6 = np.uint64(6)
+    u63 = np.uint64(63)
     for i in range(nc):
         r0 = er0[i]
         r1 = er1[i]
@@ -161,10 +176,14 @@ def _camera_spans(
         slope = eslope[i]
         x0 = ex0[i]
         d = edir[i]
-        for r in range(r0, r1 + 1):
-            c = max(_ceil(min(max(x0 + r * slope, -1.0), wmax)), 0)
-            diff[r, c] += d
-            bits[r, c >> 6] |= np.uint64(1) << np.uint64(c & 63)
+        ur = np.uint64(r0)
+        rf = float(r0)
+        for _ in range(r1 - r0 + 1):
+            c = np.uint64(max(_ceil(min(max(x0 + rf * slope, -1.0), wmax)), 0))
+            dflat[ur * uw1 + c] += d
+            bflat[ur * unb + (c >> u6)] |= u1 << (c & u63)
+            ur += u1
+            rf += 1.0
     # sweep the flagged columns of each row in order: a pixel is covered where the running
     # winding number is positive; spans are summed from the foreground's row prefix sums
     area = 0
@@ -201,7 +220,7 @@ def _camera_spans(
 @njit(cache=True, nogil=True)
 def skinned_kernel(
     poses, frames, offsets, parents, rest, R, T, fc, cc, alpha, kc, centres, width, height, near,
-    verts, w_index, w_value, faces, edges, prefix, out, masks, paint, upto,
+    verts, w_index, w_value, faces, edges, prefix, out, masks, paint, upto, fg_area, fit, per_cam,
 ):  # fmt: skip
     """out (N, V, 2) int64 <- |M|, |M ∧ F| of poses (N, 51); with ``paint`` also masks.
 
@@ -211,8 +230,11 @@ def skinned_kernel(
     ``fg`` (V, H, W) uint8 foreground (zeros when only painting); ``masks`` (N, V, H, W) bool,
     zeroed by the caller (any 4-d array when not painting). ``upto`` < 4 stops after a stage
     (1 FK + skinning, 2 + facing, 3 + projection, contour scan and sweep) for timing; ``out``
-    is then zero.
+    is then zero. ``fg_area``, ``fit``, ``per_cam`` and the return value: as for
+    :func:`mocap_gym.rendering._fast_kernels.parts_kernel`.
     """
+    if not _all_finite(poses):
+        return False
     nj = frames.shape[0]
     nv = R.shape[0]
     n_pts = verts.shape[0]
@@ -227,7 +249,7 @@ def skinned_kernel(
     pu = np.empty(n_pts)
     pv = np.empty(n_pts)
     front = np.empty(n_f, dtype=np.uint8)
-    cidx = np.empty(edges.shape[0] + 1, dtype=np.int64)
+    cidx = np.empty(edges.shape[0] + 1, dtype=np.uint32)
     er0 = np.empty(edges.shape[0], dtype=np.int64)
     er1 = np.empty(edges.shape[0], dtype=np.int64)
     ex0 = np.empty(edges.shape[0])
@@ -252,3 +274,6 @@ def skinned_kernel(
             if upto >= 4:
                 out[n, v, 0] = area
                 out[n, v, 1] = overlap
+    if fit.shape[0] == poses.shape[0]:
+        silhouette_fitness(out, fg_area, fit, per_cam)
+    return True

@@ -18,8 +18,11 @@ single-threaded, ``nogil``):
 * forward kinematics (the maths of :meth:`~mocap_gym.body.skeleton.Skeleton.forward`);
 * per camera and part, the part's contour (edges between front- and back-facing hull faces seen
   from the camera centre); only the contour's vertices are projected, with Bouguet distortion;
-* the contour edges are scan-converted into one span per image row; the 16 parts' spans are
-  merged per row and summed against the foreground's per-row prefix sums.
+* the contour edges are scan-converted into one span per image row, set as bits (64 columns a
+  word; the union of the 16 parts for free), counted with popcount, and against the
+  foreground's bits;
+* with :meth:`FastRenderer.fitness`, eq. 4–5 of the counts (bit-identical to
+  :func:`mocap_gym.fitness.fitness_from_counts` and the mean over cameras).
 
 Coverage rule (identical in :meth:`FastRenderer.render` and :meth:`FastRenderer.counts`): pixel
 ``(row y, column x)``, centre at integer coordinates (OpenCV convention), is covered when its
@@ -92,6 +95,13 @@ def mesh_edges(faces: np.ndarray) -> np.ndarray:
     return np.stack([a[one], b[one], face[one], face[twin[one]]], axis=1)
 
 
+#: placeholders of the kernels' optional outputs (no masks painted, no fitness computed)
+_NO_MASKS = np.zeros((1, 1, 1, 1), dtype=np.bool_)
+_NO_AREA = np.zeros(1, dtype=np.int64)
+_NO_FIT = np.zeros(0)
+_NO_PER_CAM = np.zeros((0, 1))
+
+
 class FastRenderer(SilhouetteRenderer):
     """Fast CPU renderer of the tracking model, ``"parts"`` or ``"skinned"``; see the module docstring."""
 
@@ -116,7 +126,7 @@ class FastRenderer(SilhouetteRenderer):
             raise ValueError(f"near must be a positive distance in mm, got {near}")
         self.tolerance_mm = float(tolerance_mm)
         self.near = float(near)
-        self._no_fg: np.ndarray | None = None  # zero prefix sums, for render()
+        self._no_fg: Foreground | None = None  # an empty foreground, for render()
         n_cams, self.height, self.width = self.image_shape
         sk = body.skeleton
         self._frames = np.ascontiguousarray(sk.frames, dtype=np.float64)
@@ -140,26 +150,35 @@ class FastRenderer(SilhouetteRenderer):
             mesh = body.lod_mesh
             self._mesh = (
                 mesh.vertices, mesh.weight_index, mesh.weight_value, mesh.faces,
-                mesh_edges(mesh.faces),
+                mesh_edges(mesh.faces).astype(np.uint32),  # unsigned: indexing needs no wrap-around
             )  # fmt: skip
             self._centres = np.ascontiguousarray(rig.centers, dtype=np.float64)
             return
-        # planes as separate contiguous arrays (vectorised side tests); half-edge helpers:
-        # destination, rotation about the origin (next of twin) and the twin's face
+        # planes as separate contiguous arrays (vectorised side tests); half-edge tables with
+        # global indices (half-edge 3 f + c of face f runs from corner c to corner c + 1), as
+        # uint32 so that the compiled walk indexes without negative-index wrap-around: the next
+        # half-edge in the same face, the vertex it runs to, the rotation about its origin (next
+        # of twin), the twin's face, and one half-edge leaving each vertex
         pl = [np.ascontiguousarray(h.planes[:, i]) for i in range(4)]
+        he_part = np.repeat(np.arange(h.n_parts), 3 * np.diff(h.face_start))
+        h0 = 3 * h.face_start[he_part]  # the part's first half-edge
         he = np.arange(len(h.he_twin))
         nxt = he - he % 3 + (he % 3 + 1) % 3
-        twin = h.he_twin.astype(np.int64)  # part-local; a part's half-edges start at 3 f0
-        he_dest = h.he_origin[nxt]
-        tw_next = twin - twin % 3 + (twin % 3 + 1) % 3
-        he_rot = tw_next.astype(np.int32)
-        he_tface = (twin // 3).astype(np.int32)
-        #: per camera and part, the last start vertex of the contour walk: a cache only (any
-        #: valid vertex gives the same result), so concurrent calls from threads stay correct
-        self._start_cache = np.zeros((n_cams, len(h.point_start) - 1), dtype=np.int64)
+        twin = h0 + h.he_twin.astype(np.int64)
+        u32 = np.uint32
+        he_next = nxt.astype(u32)
+        he_dest = (h.point_start[he_part] + h.he_origin)[nxt].astype(u32)
+        he_rot = (twin - twin % 3 + (twin % 3 + 1) % 3).astype(u32)
+        he_tface = (twin // 3).astype(u32)
+        v_part = np.repeat(np.arange(h.n_parts), np.diff(h.point_start))
+        vert_he = (3 * h.face_start[v_part] + h.vert_he).astype(u32)
+        #: per camera and part, the last start vertex of the contour walk (a global vertex
+        #: index): a cache only (any valid vertex gives the same result), so concurrent calls
+        #: from threads stay correct
+        self._start_cache = np.tile(h.point_start[:-1].astype(u32), (n_cams, 1))
         self._geom = (
             h.points, h.point_start, *pl, h.face_start, h.edges, h.edge_start, h.spheres,
-            h.he_origin, he_dest.astype(np.int32), he_rot, he_tface, h.vert_he, self._start_cache,
+            he_next, he_dest, he_rot, he_tface, vert_he, self._start_cache,
             self._max_p, self._max_f, self._max_e,
         )  # fmt: skip
 
@@ -180,26 +199,39 @@ class FastRenderer(SilhouetteRenderer):
             )
 
     # ------------------------------------------------------------------ interface
-    def _kernel(self, poses, prefix, out, masks, paint: bool, upto: int) -> None:
-        """One compiled call: counts into ``out``, and with ``paint`` masks into ``masks``."""
-        if self.geometry == "skinned":
-            SK.skinned_kernel(
-                poses, self._frames, self._offsets, self._parents, self._rest, *self._cam,
-                self._centres, self.width, self.height, self.near, *self._mesh, prefix, out,
-                masks, paint, upto,
-            )  # fmt: skip
+    def _kernel(
+        self, poses, fg, out, masks, paint: bool, upto: int, fit=None, per_cam=None
+    ) -> bool:
+        """One compiled call: counts against ``fg`` (None: an empty foreground) into ``out``,
+        with ``paint`` masks into ``masks``, and with ``fit`` (N,) the fitness of the counts
+        (per camera into ``per_cam``). False when a pose was not finite (nothing computed)."""
+        if fit is None:
+            fg_area, fit, per_cam = _NO_AREA, _NO_FIT, _NO_PER_CAM
         else:
-            K.parts_kernel(*self._args(poses), prefix, out, masks, paint, upto)
+            fg_area = fg.area
+        if self.geometry == "skinned":
+            return SK.skinned_kernel(
+                poses, self._frames, self._offsets, self._parents, self._rest, *self._cam,
+                self._centres, self.width, self.height, self.near, *self._mesh,
+                self._empty_fg().row_prefix if fg is None else fg.row_prefix, out, masks, paint,
+                upto, fg_area, fit, per_cam,
+            )  # fmt: skip
+        return K.parts_kernel(
+            *self._args(poses), self._empty_fg().row_bits if fg is None else fg.row_bits, out,
+            masks, paint, upto, fg_area, fit, per_cam,
+        )  # fmt: skip
+
+    def _empty_fg(self) -> Foreground:
+        if self._no_fg is None:
+            self._no_fg = Foreground(np.zeros(self.image_shape, dtype=np.bool_))
+        return self._no_fg
 
     def render(self, full_poses: np.ndarray) -> np.ndarray:
         """Silhouettes (N, V, H, W) bool of full poses (N, 51) (mm, radians)."""
         poses = check_full_poses(full_poses)
         masks = np.zeros((len(poses), *self.image_shape), dtype=np.bool_)
-        if self._no_fg is None:
-            v, h, w = self.image_shape
-            self._no_fg = np.zeros((v, h, w + 1), dtype=np.int32)
         out = np.empty((len(poses), self.image_shape[0], 2), dtype=np.int64)
-        self._kernel(poses, self._no_fg, out, masks, True, K.STAGE_ALL)
+        self._kernel(poses, None, out, masks, True, K.STAGE_ALL)
         return masks
 
     def counts(
@@ -209,8 +241,39 @@ class FastRenderer(SilhouetteRenderer):
         poses = check_full_poses(full_poses)
         self._check_fg(fg)
         out = np.empty((len(poses), self.image_shape[0], 2), dtype=np.int64)
-        self._kernel(poses, fg.row_prefix, out, np.zeros((1, 1, 1, 1), bool), False, _upto)
+        self._kernel(poses, fg, out, _NO_MASKS, False, _upto)
         return out
+
+    def fitness(
+        self, full_poses: np.ndarray, fg: Foreground, kind: str = "silhouette"
+    ) -> np.ndarray:
+        """The fitness (N,) of full poses (N, 51) against ``fg``: :meth:`counts`, then eq. 4–5.
+
+        For ``kind="silhouette"`` eq. 4 and the mean over cameras (eq. 5) are computed in the
+        same compiled call as the counts
+        (:func:`mocap_gym.rendering._fast_kernels.silhouette_fitness`), with the float operations
+        of :func:`mocap_gym.fitness.fitness_from_counts` and numpy's mean, so the values are
+        identical to the base class's; the poses' finiteness is checked there as well. This is
+        the path :meth:`mocap_gym.problem.frame.SequenceProblem.score` takes.
+        """
+        if kind != "silhouette":
+            return super().fitness(full_poses, fg, kind)
+        poses = full_poses
+        if not (
+            type(poses) is np.ndarray
+            and poses.dtype == np.float64
+            and poses.ndim == 2
+            and poses.shape[1] == 51
+        ):
+            poses = check_full_poses(poses)
+        self._check_fg(fg)
+        n, nv = len(poses), self.image_shape[0]
+        out = np.empty((n, nv, 2), dtype=np.int64)
+        fit = np.empty(n)
+        per_cam = np.empty((n, nv))
+        if not self._kernel(poses, fg, out, _NO_MASKS, False, K.STAGE_ALL, fit, per_cam):
+            check_full_poses(poses)  # raises: a pose is not finite
+        return fit if nv < 8 else per_cam.mean(axis=1)
 
     def forward(self, full_poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The kernel's FK (N, 16, 3, 3), (N, 16, 3) mm, for tests against the skeleton's."""
