@@ -201,3 +201,28 @@ def test_projections_beyond_int64(body, geometry):
     c = r.counts(poses, Foreground(np.ones((4, 240, 320), bool)))
     np.testing.assert_array_equal(c[:, 0], 0)
     np.testing.assert_array_equal(c[..., 0], r.render(poses).sum(axis=(2, 3)))
+
+
+def test_threads_and_pickling(body):
+    """Renderers used from several threads at once (each thread its own scratch) and pickled
+    (the per-thread scratch is not) give what one thread gives."""
+    import pickle
+    from concurrent.futures import ThreadPoolExecutor
+
+    rig = default_rig(320, 240)
+    fg = foreground(rig)
+    rng = np.random.default_rng(13)
+    batches = []
+    for _ in range(8):
+        poses = np.tile(body.rest_pose(), (9, 1))
+        poses[:, 3:] += rng.normal(0.0, 0.3, (9, 48))
+        batches.append(poses)
+    for geometry in ("parts", "skinned"):
+        r = FastRenderer(rig, body, geometry)
+        want = [r.counts(p, fg) for p in batches]
+        with ThreadPoolExecutor(4) as pool:
+            got = list(pool.map(lambda p, r=r: r.counts(p, fg), batches * 4))
+        for k, c in enumerate(got):
+            np.testing.assert_array_equal(c, want[k % len(batches)])
+        copy = pickle.loads(pickle.dumps(r))
+        np.testing.assert_array_equal(copy.counts(batches[0], fg), want[0])

@@ -221,6 +221,7 @@ def _camera_spans(
 def skinned_kernel(
     poses, frames, offsets, parents, rest, R, T, fc, cc, alpha, kc, centres, width, height, near,
     verts, w_index, w_value, faces, edges, prefix, out, masks, paint, upto, fg_area, fit, per_cam,
+    diff, bits,
 ):  # fmt: skip
     """out (N, V, 2) int64 <- |M|, |M ∧ F| of poses (N, 51); with ``paint`` also masks.
 
@@ -231,7 +232,9 @@ def skinned_kernel(
     zeroed by the caller (any 4-d array when not painting). ``upto`` < 4 stops after a stage
     (1 FK + skinning, 2 + facing, 3 + projection, contour scan and sweep) for timing; ``out``
     is then zero. ``fg_area``, ``fit``, ``per_cam`` and the return value: as for
-    :func:`mocap_gym.rendering._fast_kernels.parts_kernel`.
+    :func:`mocap_gym.rendering._fast_kernels.parts_kernel`. ``diff`` (H, W + 1) int16 and ``bits``
+    (H, (W + 64) // 64) uint64: the scan's scratch, zero on entry and left zero (the caller keeps
+    them, one pair per thread, so that a call does not clear 0.6 MB at 640×480).
     """
     if not _all_finite(poses):
         return False
@@ -255,8 +258,6 @@ def skinned_kernel(
     ex0 = np.empty(edges.shape[0])
     eslope = np.empty(edges.shape[0])
     edir = np.empty(edges.shape[0], dtype=np.int64)
-    diff = np.zeros((height, width + 1), dtype=np.int16)
-    bits = np.zeros((height, (width + 64) // 64), dtype=np.uint64)
     for n in range(poses.shape[0]):
         _fk(poses[n], frames, offsets, parents, rot, pos, m, loc)
         _skin(rot, pos, rest, verts, w_index, w_value, world)

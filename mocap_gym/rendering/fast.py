@@ -55,6 +55,7 @@ name               type        default    meaning
 
 from __future__ import annotations
 
+import threading
 from typing import ClassVar
 
 import numpy as np
@@ -127,6 +128,7 @@ class FastRenderer(SilhouetteRenderer):
         self.tolerance_mm = float(tolerance_mm)
         self.near = float(near)
         self._no_fg: Foreground | None = None  # an empty foreground, for render()
+        self._tls = threading.local()  # per-thread scratch
         n_cams, self.height, self.width = self.image_shape
         sk = body.skeleton
         self._frames = np.ascontiguousarray(sk.frames, dtype=np.float64)
@@ -214,12 +216,33 @@ class FastRenderer(SilhouetteRenderer):
                 poses, self._frames, self._offsets, self._parents, self._rest, *self._cam,
                 self._centres, self.width, self.height, self.near, *self._mesh,
                 self._empty_fg().row_prefix if fg is None else fg.row_prefix, out, masks, paint,
-                upto, fg_area, fit, per_cam,
+                upto, fg_area, fit, per_cam, *self._winding_scratch(),
             )  # fmt: skip
         return K.parts_kernel(
             *self._args(poses), self._empty_fg().row_bits if fg is None else fg.row_bits, out,
             masks, paint, upto, fg_area, fit, per_cam,
         )  # fmt: skip
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state.pop("_tls")  # per-thread scratch: not pickled, made again where needed
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._tls = threading.local()
+
+    def _winding_scratch(self) -> tuple[np.ndarray, np.ndarray]:
+        """The skinned scan's zeroed scratch (winding increments, flagged columns), one pair per
+        renderer and thread (the kernel leaves it zero; threads never share one)."""
+        pair = getattr(self._tls, "winding", None)
+        if pair is None:
+            pair = (
+                np.zeros((self.height, self.width + 1), dtype=np.int16),
+                np.zeros((self.height, (self.width + 64) // 64), dtype=np.uint64),
+            )
+            self._tls.winding = pair
+        return pair
 
     def _empty_fg(self) -> Foreground:
         if self._no_fg is None:
