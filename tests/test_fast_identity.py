@@ -4,7 +4,7 @@ serves another.
 ``tests/data/fast_counts_30e69b0.npz`` holds counts ``|M|``, ``|M ∧ F|`` (N, V, 2) and fitness
 values (N,) computed by the code of main at commit 30e69b0 (``FastRenderer(default_rig(w, h),
 load_body("model"), geometry).counts(poses, Foreground(synthetic_fg))`` and
-``mocap_gym.problem.frame.score_counts`` of them) for its 24 stored poses: 8 near the standing
+``mocap_gym.fitness.candidate_fitness`` of them) for its 24 stored poses: 8 near the standing
 pose, 8 wild (every angle uniform in ±π), 8 far from the origin (partly or wholly outside the
 images, some behind cameras), against :func:`synthetic_fg` below; for both geometries at 640×480
 and 320×240. The kernels were reworked for speed after that commit; the counts must not move
@@ -21,7 +21,7 @@ import pytest
 
 from mocap_gym.body.mesh import load_body
 from mocap_gym.cameras import CameraRig, default_rig
-from mocap_gym.problem.frame import score_counts
+from mocap_gym.fitness import candidate_fitness
 from mocap_gym.rendering.fast import FastRenderer
 from mocap_gym.rendering.foreground import Foreground
 
@@ -40,6 +40,12 @@ def synthetic_fg(h: int, w: int, v: int) -> np.ndarray:
 def foreground(rig) -> Foreground:
     cam = rig.cameras[0]
     return Foreground(np.stack([synthetic_fg(cam.height, cam.width, v) for v in range(len(rig))]))
+
+
+def _score(counts, fg, kind="silhouette"):
+    """The fitness of counts as the problem layer defines it (eq. 4-5, mocap_gym.fitness)."""
+    _, h, w = fg.shape
+    return candidate_fitness(counts, fg.area, kind=kind, image_area=float(h * w))
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +74,7 @@ def test_counts_and_fitness_pinned_to_30e69b0(pinned, body, geometry, size):
     fit = pinned[f"fitness_{geometry}_{size[0]}"]
     # bit for bit: the fused kernel path and the numpy path give the same float64
     assert r.fitness(poses, fg).tobytes() == fit.tobytes()
-    assert score_counts(r.counts(poses, fg), fg).tobytes() == fit.tobytes()
+    assert _score(r.counts(poses, fg), fg).tobytes() == fit.tobytes()
 
 
 def _rig_with(rig, n_cams: int, width: int | None = None) -> CameraRig:
@@ -79,7 +85,7 @@ def _rig_with(rig, n_cams: int, width: int | None = None) -> CameraRig:
 
 @pytest.mark.parametrize("n_cams", [4, 3, 8, 9])
 @pytest.mark.parametrize("geometry", ["parts", "skinned"])
-def test_fitness_is_score_counts_bit_for_bit(body, geometry, n_cams):
+def test_fitness_is_candidate_fitness_bit_for_bit(body, geometry, n_cams):
     """``FastRenderer.fitness`` (eq. 4-5 in the kernel) equals counts + fitness_from_counts + the
     mean over cameras, also with 8 or more cameras (numpy's mean then sums pairwise), empty
     foregrounds and silhouettes outside every image."""
@@ -95,15 +101,12 @@ def test_fitness_is_score_counts_bit_for_bit(body, geometry, n_cams):
     fg = Foreground(fg_masks)
     for batch in (poses, poses[:1], poses[:0], poses[3:4], np.asfortranarray(poses)):
         got = r.fitness(batch, fg)
-        want = score_counts(r.counts(batch, fg), fg)
+        want = _score(r.counts(batch, fg), fg)
         assert got.shape == (len(batch),)
         assert got.tobytes() == want.tobytes()
     assert r.fitness(poses[3:4], fg)[0] == (n_cams - 1) / n_cams  # f_v = 1, but 0 where |F| = 0
     # the xor fitness is not fused: the base class's path
-    assert (
-        r.fitness(poses, fg, "xor").tobytes()
-        == score_counts(r.counts(poses, fg), fg, "xor").tobytes()
-    )
+    assert r.fitness(poses, fg, "xor").tobytes() == _score(r.counts(poses, fg), fg, "xor").tobytes()
 
 
 @pytest.mark.parametrize("geometry", ["parts", "skinned"])

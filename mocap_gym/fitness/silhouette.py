@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FITNESS", "fitness_from_counts", "naive_fitness"]
+__all__ = ["FITNESS", "candidate_fitness", "fitness_from_counts", "naive_fitness"]
 
 
 def _silhouette(m: np.ndarray, o: np.ndarray, f: np.ndarray, image_area: Any) -> np.ndarray:
@@ -89,6 +89,28 @@ def fitness_from_counts(
     if np.any(o > np.minimum(m, f)) or np.any(o < 0):
         raise ValueError("overlap counts must satisfy 0 <= |M ∧ F| <= min(|M|, |F|)")
     return FITNESS[kind](m, o, f, image_area)
+
+
+def candidate_fitness(
+    counts: np.ndarray,
+    fg_area: np.ndarray,
+    *,
+    kind: str = "silhouette",
+    image_area: float | np.ndarray | None = None,
+) -> np.ndarray:
+    """The fitness (N,) of each candidate: eq. 4 per camera, averaged over the cameras (eq. 5).
+
+    ``counts`` (N, V, 2) are a renderer's ``|M|`` and ``|M ∧ F|`` per candidate and camera,
+    ``fg_area`` (V,) the frame's ``|F|``; ``kind`` and ``image_area`` as in
+    :func:`fitness_from_counts`. The compiled twin inside the fast backend's kernel is
+    :func:`mocap_gym.fitness._kernels.silhouette_into` (the same float operations).
+    """
+    c = np.asarray(counts)
+    if c.ndim != 3 or c.shape[2] != 2:
+        raise ValueError(f"counts must have shape (N, V, 2), got {c.shape}")
+    return fitness_from_counts(
+        c[..., 0], c[..., 1], fg_area, kind=kind, image_area=image_area
+    ).mean(axis=1)
 
 
 def naive_fitness(

@@ -19,7 +19,6 @@ from mocap_gym.problem.frame import (
     FrameProblem,
     SequenceProblem,
     resolve_model_body,
-    score_counts,
 )
 from mocap_gym.problem.frame_start import frame_indices, frame_rng, start_pose
 from mocap_gym.problem.protocol import (
@@ -64,7 +63,6 @@ __all__ = [
     "protocol_names",
     "resolve_model_body",
     "resolve_protocol",
-    "score_counts",
     "sequence_problem",
     "start_pose",
     "validate_algorithm",

@@ -10,7 +10,7 @@ the scale.
 :class:`SequenceProblem` bundles what stays the same over a sequence (rig at the working
 resolution, renderer, model body, layout, fitness), so a problem per frame is cheap to make.
 One evaluation: :meth:`FrameProblem.evaluate` → the renderer's ``fitness`` (its ``counts``,
-then eq. 4–5 as in :func:`score_counts`).
+then eq. 4–5 as in :func:`mocap_gym.fitness.candidate_fitness`).
 """
 
 from __future__ import annotations
@@ -22,25 +22,11 @@ import numpy as np
 from mocap_gym.body.layouts import DofLayout, get_layout
 from mocap_gym.body.mesh import SUBJECTS, BodyModel, load_body
 from mocap_gym.datasets.sequence import Sequence
-from mocap_gym.fitness import FITNESS, fitness_from_counts
+from mocap_gym.fitness import FITNESS
 from mocap_gym.rendering.foreground import Foreground
 from optimizers.optimizer import BudgetExhaustedError
 
 __all__ = ["FrameProblem", "SequenceProblem", "resolve_model_body"]
-
-
-FITNESS_KINDS = tuple(FITNESS)
-
-
-def score_counts(counts: np.ndarray, fg: Foreground, kind: str = "silhouette") -> np.ndarray:
-    """Fitness (N,) of a renderer's counts (N, V, 2) (``|M|``, ``|M ∧ F|``) against ``fg``:
-    :func:`~mocap_gym.fitness.fitness_from_counts` of kind ``kind`` (eq. 4, or ``"xor"``),
-    averaged over the cameras (eq. 5)."""
-    _, h, w = fg.shape
-    per_cam = fitness_from_counts(
-        counts[..., 0], counts[..., 1], fg.area, kind=kind, image_area=float(h * w)
-    )
-    return per_cam.mean(axis=1)
 
 
 def resolve_model_body(model_subject: str, sequence: Sequence) -> BodyModel:
@@ -95,8 +81,8 @@ class SequenceProblem:
             raise ValueError(
                 f"sequence must be a mocap_gym Sequence, got {type(sequence).__name__}"
             )
-        if fitness not in FITNESS_KINDS:
-            raise ValueError(f"fitness must be one of {list(FITNESS_KINDS)}, got {fitness!r}")
+        if fitness not in FITNESS:
+            raise ValueError(f"fitness must be one of {list(FITNESS)}, got {fitness!r}")
         self.sequence = sequence
         self.layout = (
             layout
@@ -162,8 +148,8 @@ class SequenceProblem:
         """Fitness (N,) of full poses (N, 51) against ``fg``, outside any budget.
 
         The renderer's :meth:`~mocap_gym.rendering.base.SilhouetteRenderer.fitness`: the values
-        of :func:`score_counts` of its counts (the fast backend computes eq. 4–5 in the same
-        compiled call as the counts).
+        of :func:`mocap_gym.fitness.candidate_fitness` of its counts (the fast backend computes
+        eq. 4–5 in the same compiled call as the counts).
         """
         return self.renderer.fitness(full, fg, self.fitness_kind)
 

@@ -62,6 +62,7 @@ from types import MappingProxyType
 from typing import Any
 
 from mocap_gym.body.layouts import PSAPF_PARTITION_SETS
+from mocap_gym.fitness import FITNESS
 
 __all__ = [
     "FAMILIES",
@@ -92,7 +93,7 @@ INITS = ("default", "gaussian", "uniform")
 BOUNDARIES = ("clip", "reflect", "none")
 ESTIMATES = ("best", "mean", "recommend")
 STEP_KEEPS = ("if_not_worse", "if_better", "always")
-FITNESSES = ("silhouette", "xor")
+FITNESSES = tuple(FITNESS)  # the kinds mocap_gym.fitness defines
 ELITISMS = ("none", "hierarchical", "all")
 ELITISM_COSTS = ("free", "budget")
 CARRIES = ("none", "apf", "all")

@@ -26,7 +26,7 @@ The spans of the 16 parts are set as bits, 64 columns a word (a pixel covered by
 is one bit: the union for free); ``|M|`` and ``|M ∧ F|`` are the popcounts of those words and of
 their AND with the foreground's bits (:attr:`mocap_gym.rendering.foreground.Foreground.row_bits`),
 never touching a mask; ``render`` paints the same bits. With the fitness asked for, eq. 4 and the
-mean over cameras are computed in the same call (:func:`silhouette_fitness`, the float operations
+mean over cameras are computed in the same call (:func:`mocap_gym.fitness._kernels.silhouette_into`, the float operations
 of :func:`mocap_gym.fitness.fitness_from_counts` and numpy's mean).
 
 Everything the per-part loop needs is inlined into :func:`parts_kernel` (a call of more than 30
@@ -77,6 +77,7 @@ from numba.extending import intrinsic  # noqa: E402
 
 from mocap_gym.body._kernels import _fk, fk_kernel  # noqa: E402, F401 - fk_kernel re-exported
 from mocap_gym.cameras._kernels import distort_normalised  # noqa: E402
+from mocap_gym.fitness._kernels import silhouette_into  # noqa: E402
 
 #: ``upto`` stages of :func:`parts_kernel`, for the benchmark's breakdown (1 FK, 2 + posing,
 #: contours and their projection, 3 + scan conversion into span bits, 4 + counting the bits).
@@ -289,33 +290,6 @@ def _all_finite(poses):
 
 
 @njit(cache=True, nogil=True)
-def silhouette_fitness(counts, fg_area, fit, per_cam):
-    """Eq. 4 per camera into ``per_cam`` (N, V) and eq. 5 into ``fit`` (N,), from counts (N, V, 2).
-
-    The same float operations, in the same order, as
-    ``mocap_gym.fitness.fitness_from_counts(counts[..., 0], counts[..., 1], fg_area).mean(axis=1)``,
-    so the values are bit-identical: ``(m - o) / (2 m) + (f - o) / (2 f)`` in float64, a term
-    with a zero denominator 1/2 or 0 (:mod:`mocap_gym.fitness.silhouette`), and numpy's mean over
-    fewer than 8 cameras, ``(((0 + f_0) + f_1) + ...) / V``. With 8 cameras or more numpy sums
-    pairwise: ``fit`` is then left alone and the caller takes ``per_cam.mean(axis=1)``.
-    """
-    nv = counts.shape[1]
-    for i in range(counts.shape[0]):
-        acc = 0.0
-        for v in range(nv):
-            m = float(counts[i, v, 0])
-            o = float(counts[i, v, 1])
-            f = float(fg_area[v])
-            t1 = (0.0 if f == 0.0 else 0.5) if m == 0.0 else (m - o) / (2.0 * m)
-            t2 = (0.0 if m == 0.0 else 0.5) if f == 0.0 else (f - o) / (2.0 * f)
-            pc = t1 + t2
-            per_cam[i, v] = pc
-            acc += pc
-        if nv < 8:
-            fit[i] = acc / nv
-
-
-@njit(cache=True, nogil=True)
 def _scratch(nj, height, nw, max_p, n_faces, max_e):
     """Scratch buffers of one worker (allocated once per batch)."""
     return (
@@ -349,7 +323,7 @@ def parts_kernel(
     With ``paint`` the spans are also drawn into ``masks`` (N, V, H, W) bool, zeroed by the
     caller (any 4-d bool array when not painting). ``upto`` < 4 stops after a stage (1 FK,
     2 + posing and contour projection, 3 + edge scan conversion) for timing; ``out`` is then
-    zero. With ``fit`` of length N, also the fitness (:func:`silhouette_fitness` of ``out``
+    zero. With ``fit`` of length N, also the fitness (:func:`~mocap_gym.fitness._kernels.silhouette_into` of ``out``
     against ``fg_area`` (V,), per camera into ``per_cam`` (N, V)). Returns False, having done
     nothing, when a pose is not finite (the caller then raises).
     """
@@ -519,5 +493,5 @@ def parts_kernel(
             out[n, v, 0] = area
             out[n, v, 1] = overlap
     if fit.shape[0] == poses.shape[0]:
-        silhouette_fitness(out, fg_area, fit, per_cam)
+        silhouette_into(out, fg_area, fit, per_cam)
     return True

@@ -33,7 +33,8 @@ from numba import njit
 from numba.cpython.unsafe.numbers import trailing_zeros
 
 from mocap_gym.body._kernels import _fk, _skin
-from mocap_gym.rendering._fast_kernels import _all_finite, _project, silhouette_fitness
+from mocap_gym.fitness._kernels import silhouette_into
+from mocap_gym.rendering._fast_kernels import _all_finite, _project
 
 #: ``upto`` stages of :func:`skinned_kernel`, for the benchmark's breakdown (as for ``parts``).
 #: (1 FK + skinning + face planes, 2 + facing, 3 + projection, contour, scan and sweep,
@@ -276,5 +277,5 @@ def skinned_kernel(
                 out[n, v, 0] = area
                 out[n, v, 1] = overlap
     if fit.shape[0] == poses.shape[0]:
-        silhouette_fitness(out, fg_area, fit, per_cam)
+        silhouette_into(out, fg_area, fit, per_cam)
     return True

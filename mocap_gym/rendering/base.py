@@ -22,7 +22,7 @@ import numpy as np
 
 from mocap_gym.body.mesh import BodyModel
 from mocap_gym.body.skeleton import check_full_poses
-from mocap_gym.fitness.silhouette import fitness_from_counts
+from mocap_gym.fitness.silhouette import candidate_fitness
 from mocap_gym.rendering.foreground import Foreground
 
 
@@ -69,15 +69,12 @@ class SilhouetteRenderer(ABC):
     ) -> np.ndarray:
         """The fitness (N,) in [0, 1] of full poses (N, 51) against a frame's masks.
 
-        :meth:`counts`, then :func:`mocap_gym.fitness.fitness_from_counts` of ``kind``
-        (``"silhouette"``: the paper's eq. 4–5; ``"xor"``: differing pixels over W·H), the
-        mean over cameras.
+        :meth:`counts`, then :func:`mocap_gym.fitness.candidate_fitness` of ``kind``
+        (``"silhouette"``: the paper's eq. 4–5; ``"xor"``: differing pixels over W·H).
         """
         c = self.counts(check_full_poses(full_poses), fg)
         _, h, w = self.image_shape
-        return fitness_from_counts(c[..., 0], c[..., 1], fg.area, kind=kind, image_area=h * w).mean(
-            axis=1
-        )
+        return candidate_fitness(c, fg.area, kind=kind, image_area=h * w)
 
     def close(self) -> None:
         """Release backend resources (GL contexts); the renderer is unusable afterwards."""

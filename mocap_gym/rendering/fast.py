@@ -274,8 +274,8 @@ class FastRenderer(SilhouetteRenderer):
 
         For ``kind="silhouette"`` eq. 4 and the mean over cameras (eq. 5) are computed in the
         same compiled call as the counts
-        (:func:`mocap_gym.rendering._fast_kernels.silhouette_fitness`), with the float operations
-        of :func:`mocap_gym.fitness.fitness_from_counts` and numpy's mean, so the values are
+        (:func:`mocap_gym.fitness._kernels.silhouette_into`), with the float operations of
+        :func:`mocap_gym.fitness.candidate_fitness`, so the values are
         identical to the base class's; the poses' finiteness is checked there as well. This is
         the path :meth:`mocap_gym.problem.frame.SequenceProblem.score` takes.
         """
