@@ -46,39 +46,35 @@ v1 full    120          640x480   60     jpg     ``builtin-v1`` / ``cmu-v1`` onl
 =========  ===========  ========  =====  ======  =============================================
 
 The small variants draw the recorded subject with an 8,000-triangle decimated copy of its mesh
-(``Variant.subject_faces``; :mod:`~mocap_gym.datasets.synthetic.subject_mesh`, ``docs/format.md``):
-its silhouettes are within 0.995 mean IoU of the full mesh's at 192x144 and 0.996 at 320x240,
-for about half the GL time. The other variants draw the full mesh. Version 3's small variant is
-320x240 because at 192x144 a subject 1.7 m tall is about 70 pixels high: a hand hanging against
-the hip is two or three pixels that a lab segmentation's boundary errors remove, and trackers
-lost such a wrist by over 100 mm where the exact silhouettes kept it (measured on
-``S2_gesturing``; ``docs/bench.md``).
+(``Variant.subject_faces``; :mod:`~mocap_gym.datasets.synthetic.subject_mesh`), for about half
+the GL time; the other variants draw the full mesh. Version 3's small variant is 320x240, not
+192x144, so that a hand against the hip stays wider than a lab segmentation's boundary errors
+(the measurements: ``docs/format.md``, *Suite history*).
 
 **Joints** (version 3). A CMU elbow or knee has three rotation channels, the model's is a hinge
-(Table 1: elbow ``ry``, knee ``rx`` in every layout). Version 2 kept the three channels, so on
-``builtin-v2-small`` the true pose was out of the 39-DOF model's reach by 5.3 mm (walking),
-3.6 mm (gesturing) and 13.0 mm (boxing) on average, 37 mm at worst (a run holding its other DOF
-at frame 0's values, as every run does), whatever the search. Version 3 re-solves every frame
-with the shoulder (hip) taking the twist that lets the hinge point the forearm (shin) along its
-bone, the hinge the flexion, and the wrist (ankle) the hand's (foot's) rotation
-(:func:`~mocap_gym.datasets.motion.retarget.hinge_poses`): the 15 joints of eq. 20 move by under
-1 mm on average (up to 9 mm where a limb is nearly straight) and the 39-DOF model reaches the
-true pose exactly.
+(Table 1: elbow ``ry``, knee ``rx`` in every layout). Version 2 kept the three channels, so its
+true poses were partly out of the 39-DOF model's reach whatever the search. Version 3 re-solves
+every frame with the shoulder (hip) taking the twist that lets the hinge point the forearm
+(shin) along its bone, the hinge the flexion, and the wrist (ankle) the hand's (foot's) rotation
+(:func:`~mocap_gym.datasets.motion.retarget.hinge_poses`), keeping the 15 joints of eq. 20 where
+they were up to the limb's straightness, so that the 39-DOF model reaches the true pose
+(``docs/format.md``, *Suite history*, for how far).
 
 **Gesturing** (version 4). Versions 2 and 3 gestured with CMU 111_37, a wave of one raised
-hand, on which holding the start pose still was only 13.6-21.2 mm off over 60 frames, too
-little to show tracking under the ``lab`` masks; version 4 takes CMU 143_25, whose arms move
-far more (``docs/format.md``), with the same windows rule.
+hand, too little motion for holding the start pose still to be far off under the ``lab``
+masks; version 4 takes CMU 143_25, whose arms move far more, with the same windows rule
+(``docs/format.md``, *Suite history*).
 
-**Windows** (versions 2, 3 and 4). Each sequence is the stretch of its clip where the action happens: the
-window of maximal joint motion energy (mean squared speed of the subject's 15 virtual joints,
-root translation included), S1 first, then S2 and S3 each at least half a window away from the
-starts already chosen where the clip has another window with 80 % of the best one's energy, and
-closer (down to the same window) where it has not (:mod:`mocap_gym.datasets.motion.windows`). The full
-variant takes the whole clip (the walk: the longest stretch that fits the capture area). A walk
-is turned to run along the capture square's diagonal and centred; its root stays within
-``|x|, |y| <= 1 m``; the other actions are centred on the origin. Version 1 used fixed fractions
-of the clip (S1 at 15 %, S2 at 50 %, S3 at 85 % of the slack).
+**Windows** (versions 2, 3 and 4). Each sequence is the stretch of its clip where the action
+happens: the window of maximal joint motion energy (mean squared speed of the subject's 15
+virtual joints, root translation included), S1 first, then S2 and S3 each at least half a
+window away from the starts already chosen where the clip has another window with 80 % of the
+best one's energy, and closer (down to the same window) where it has not
+(:mod:`mocap_gym.datasets.motion.windows`). The full variant takes the whole clip (the walk: the
+longest stretch that fits the capture area). A walk is turned to run along the capture square's
+diagonal and centred; its root stays within ``|x|, |y| <= 1 m``; the other actions are centred
+on the origin. Version 1 used fixed fractions of the clip (S1 at 15 %, S2 at 50 %, S3 at 85 % of
+the slack).
 
 **Mask noise.** ``@NOISE`` picks a level of :mod:`mocap_gym.datasets.synthetic.noise`: ``exact``,
 ``lab`` (the default of versions 2 and 3), ``bgsub-v1`` (the default of version 1), ``harsh``. The
@@ -97,9 +93,7 @@ so a reader sees a complete sequence or none.
 Ground truth (poses, markers, initial pose = frame 0's ground truth) is numpy arithmetic on
 fixed inputs: the same on every machine up to floating-point rounding of the platform's math
 library. Images and masks go through the GL rasteriser (Mesa llvmpipe, a GPU driver) and may
-differ in a few boundary pixels between machines. On one machine the masks have been identical
-from run to run (serial or ``workers`` > 1: all 4,320 mask images of ``builtin-v1-full``), while
-the JPEG images of the full variant differed in about 2e-5 of their values, by at most 6 levels.
+differ in a few boundary pixels between machines (``docs/format.md``, *Suite history*).
 """
 
 from __future__ import annotations
