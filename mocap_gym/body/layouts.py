@@ -175,17 +175,8 @@ class DofLayout:
 
         Every DOF of the layout must belong to exactly one step.
         """
-        joint_of = np.array([JOINT_INDEX[j] for j, _ in self.dofs])
-        seen = np.zeros(self.dim, dtype=int)
-        out = []
-        for name, joints in hierarchy:
-            unknown = [j for j in joints if j not in JOINT_INDEX]
-            if unknown:
-                raise ValueError(f"hierarchy step {name!r} names unknown joints {unknown}")
-            idx = np.flatnonzero(np.isin(joint_of, [JOINT_INDEX[j] for j in joints]))
-            seen[idx] += 1
-            if idx.size:
-                out.append(idx)
+        out = partition_blocks(self, hierarchy, what="hierarchy step")
+        seen = np.bincount(np.concatenate([np.zeros(0, dtype=np.int64), *out]), minlength=self.dim)
         if np.any(seen != 1):
             bad = [self.labels[i] for i in np.flatnonzero(seen != 1)]
             raise ValueError(f"hierarchy must cover each DOF exactly once; these are not: {bad}")
@@ -193,7 +184,9 @@ class DofLayout:
 
 
 def partition_blocks(
-    layout: DofLayout, partitions: tuple[tuple[str, tuple[str, ...]], ...]
+    layout: DofLayout,
+    partitions: tuple[tuple[str, tuple[str, ...]], ...],
+    what: str = "partition",
 ) -> list[np.ndarray]:
     """Index arrays into ``layout``'s vector, one per partition (empty ones dropped). Unlike
     :meth:`DofLayout.blocks`, partitions may repeat a DOF or leave one out (PSAPF)."""
@@ -202,7 +195,7 @@ def partition_blocks(
     for name, joints in partitions:
         unknown = [j for j in joints if j not in JOINT_INDEX]
         if unknown:
-            raise ValueError(f"partition {name!r} names unknown joints {unknown}")
+            raise ValueError(f"{what} {name!r} names unknown joints {unknown}")
         idx = np.flatnonzero(np.isin(joint_of, [JOINT_INDEX[j] for j in joints]))
         if idx.size:
             out.append(idx)
