@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -24,14 +26,19 @@ def test_tracking_records_split_a_frame_into_fitness_and_the_rest():
         assert r.mean_error_mm > 0
 
 
-def test_tracking_only_writes_tracking_records(tmp_path: Path, capsys):
+def test_tracking_only_writes_tracking_records(tmp_path: Path):
+    # in a process of its own: `perf` limits numba, BLAS and OpenCV to one thread for the whole
+    # process (environment variables included), which must not leak into the other tests
     out = tmp_path / "perf.json"
     argv = ["perf", "--tracking-only", "--track-frames", "1", "--track-budgets", "60",
             "--track-algorithms", "apf", "--json", str(out)]  # fmt: skip
-    assert bench_main(argv) == 0
+    done = subprocess.run(
+        [sys.executable, "-m", "mocap_gym.bench", *argv], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
     rows = json.loads(out.read_text())
     assert [(r["section"], r["algorithm"], r["budget"]) for r in rows] == [("tracking", "apf", 60)]
-    assert "ratio" in capsys.readouterr().out
+    assert "ratio" in done.stdout
 
 
 @pytest.mark.parametrize(
@@ -44,6 +51,7 @@ def test_tracking_only_writes_tracking_records(tmp_path: Path, capsys):
         (["perf", "--track-algorithms", ","], "at least one"),
         (["perf", "--no-tracking", "--tracking-only"], "exclude each other"),
         (["perf", "--tracking-only", "--track-sequence", "builtin-small/nosuch"], "nosuch"),
+        (["perf", "--track-sequence", "builtin-small"], "must name one sequence"),
     ],
 )
 def test_bad_tracking_options_are_one_line_and_exit_2(argv, words, capsys):

@@ -365,6 +365,17 @@ def _tracking_args(args: argparse.Namespace) -> tuple[tuple[str, ...], tuple[int
     for a in algorithms:
         if parse_algorithm(a, None).base not in optimizers.names():
             raise ValueError(f"--track-algorithms: unknown algorithm {a!r}")
+    if not args.no_tracking:
+        from mocap_gym.datasets.resolver import expand_sequence
+
+        found, problem = expand_sequence(args.track_sequence)
+        if problem is not None:
+            raise ValueError(f"--track-sequence: {problem}")
+        if len(found) != 1:
+            raise ValueError(
+                f"--track-sequence must name one sequence, {args.track_sequence!r} names "
+                f"{len(found)}"
+            )
     budgets = []
     for b in args.track_budgets.split(","):
         try:
