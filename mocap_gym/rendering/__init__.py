@@ -4,7 +4,7 @@ Backends, by name (:func:`backends`, :func:`make_renderer`):
 
 * ``"fast"`` (default): :class:`mocap_gym.rendering.fast.FastRenderer`, numba scan-line spans;
   CPU, single-threaded. Geometries ``"parts"`` (the rigid tracking model's 16 hulls, the
-  default) and ``"skinned"`` (the decimated skinned mesh, IoU ≈ 0.98 against the full one).
+  default) and ``"skinned"`` (the decimated skinned mesh, closer to the full one: docs/rendering.md).
 * ``"pyrender"``: :class:`mocap_gym.rendering.pyrender_backend.PyrenderRenderer`, OpenGL via
   pyrender, the correctness reference and visualiser. Imported lazily, so this package imports
   without pyrender installed.

@@ -8,7 +8,7 @@ Two geometries, by name (:data:`GEOMETRIES`):
   2,000 triangles, linear blend skinning per candidate), rasterised from its contour edges by
   winding number (:mod:`mocap_gym.rendering._skinned_kernels`). It bends at the joints and keeps
   the body's concavities, so it is much closer to the full skinned mesh that the pyrender backend
-  draws (IoU ≈ 0.98 against it, ``parts`` ≈ 0.92; docs/rendering.md).
+  draws (their IoU against it: docs/rendering.md).
 
 Both compute the counts the fitness needs (``|M|``, ``|M ∧ F|`` per candidate and camera)
 without materialising a mask, with the same coverage rule (below). For ``"parts"`` everything
@@ -48,7 +48,7 @@ name               type        default    meaning
 ``body``           BodyModel   —          the tracking model's subject
 ``geometry``       str         "parts"    ``"parts"`` (rigid convex pieces) or ``"skinned"``
 ``tolerance_mm``   float       0.5        ``"parts"``: hull decimation tolerance (0 = exact);
-                                          0.5 mm: IoU ≈ 0.999 vs exact, ~15% faster
+                                          (accuracy and speed: docs/rendering.md)
 ``near``           float       10.0       near plane, mm
 =================  ==========  =========  ===================================================
 """

@@ -5,8 +5,8 @@ every candidate's silhouette with it. A span rasteriser (the fast backend) sums 
 span ``[s, e)`` of row ``y`` as ``row_prefix[v, y, e] - row_prefix[v, y, s]`` (the skinned
 geometry) or as the popcount of the span's bits AND the mask's bits ``row_bits`` (the parts),
 never touching the mask; :class:`Foreground` computes ``|F|`` at once and the per-row prefix
-sums and bits on first use, once per frame. (It was ``mocap_gym.fitness.silhouette.Foreground``; the fitness floor cannot
-re-export it without importing the rendering floor above it.)
+sums and bits on first use, once per frame. It lives here, beside
+the rasterisers, not in the fitness floor below them (docs/architecture.md).
 """
 
 from __future__ import annotations
