@@ -202,8 +202,8 @@ def find_beta(energies: np.ndarray, survival_rate: float) -> float:
     if scale <= 0.0:
         return 0.0
 
-    # survival_rate_of(_weights(e, β)), ~15 times per call: numpy's exp (the same values as in
-    # _weights), then the normalisations and sums compiled, in numpy's order (_pairwise_sum)
+    # survival_rate_of(_weights(e, β)), once per brentq iteration: numpy's exp (the same values
+    # as in _weights), then the normalisations and sums compiled, in numpy's order (_pairwise_sum)
     zeroed = np.where(finite, e, 0.0)
 
     def gap(t: float) -> float:

@@ -1,7 +1,7 @@
 """Run a :class:`~mocap_gym.bench.grid.Grid` into a results folder that is never lost.
 
 The results folder itself (its layout, ``grid.json``, reading the run files back) is
-:mod:`mocap_gym.bench.results_folder`; its names are re-exported here. Layout of a results
+:mod:`mocap_gym.bench.results_folder` (import its names from there). Layout of a results
 folder ``DIR``::
 
     DIR/grid.json             format version, context, the grid (JSON)

@@ -75,7 +75,7 @@ from numba import njit, types  # noqa: E402
 from numba.cpython.unsafe.numbers import trailing_zeros  # noqa: E402
 from numba.extending import intrinsic  # noqa: E402
 
-from mocap_gym.body._kernels import _fk, fk_kernel  # noqa: E402, F401 - fk_kernel re-exported
+from mocap_gym.body._kernels import _fk  # noqa: E402
 from mocap_gym.cameras._kernels import distort_normalised  # noqa: E402
 from mocap_gym.fitness._kernels import silhouette_into  # noqa: E402
 

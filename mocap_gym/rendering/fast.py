@@ -60,6 +60,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from mocap_gym.body._kernels import fk_kernel
 from mocap_gym.body.mesh import BodyModel
 from mocap_gym.body.skeleton import PARENTS, check_full_poses
 from mocap_gym.rendering import _fast_kernels as K
@@ -303,5 +304,5 @@ class FastRenderer(SilhouetteRenderer):
         poses = check_full_poses(full_poses)
         n, nj = len(poses), len(self._parents)
         rot, pos = np.empty((n, nj, 3, 3)), np.empty((n, nj, 3))
-        K.fk_kernel(poses, self._frames, self._offsets, self._parents, rot, pos)
+        fk_kernel(poses, self._frames, self._offsets, self._parents, rot, pos)
         return rot, pos
